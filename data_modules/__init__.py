@@ -1,0 +1,1 @@
+"""LightningDataModules for esm_lit episodes and real data."""

@@ -1,0 +1,47 @@
+"""The ``esm-lit`` console script: one entry point, one subcommand per job.
+
+``esm-lit <subcommand> [args...]``. Each subcommand is a module with a ``main(argv: list[str]) -> int`` function,
+registered in ``SUBCOMMANDS`` (name -> (module, one-line help)). Modules are imported lazily so ``esm-lit --help``
+is instant.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+
+#: name -> (module implementing ``main(argv)``, one-line description)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "generate": ("esm_lit.episodes.generate", "generate simulator episodes (Hydra config 'generate')"),
+    "bench": ("esm_lit.bench", "measure speed figures: esm-lit bench [sim ...] [--json PATH]"),
+}
+
+
+def _usage() -> str:
+    lines = ["usage: esm-lit <subcommand> [args...]", "", "subcommands:"]
+    for name, (_, desc) in SUBCOMMANDS.items():
+        lines.append(f"  {name:<10} {desc}")
+    lines.append("")
+    lines.append("Each Hydra subcommand takes key=value overrides; `esm-lit <subcommand> --help` shows its config.")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(_usage())
+        return 0
+    if argv[0] in ("-V", "--version"):
+        from esm_lit import __version__
+        print(__version__)
+        return 0
+    name, rest = argv[0], argv[1:]
+    if name not in SUBCOMMANDS:
+        print(f"esm-lit: unknown subcommand {name!r}\n\n{_usage()}", file=sys.stderr)
+        return 2
+    module = importlib.import_module(SUBCOMMANDS[name][0])
+    rc = module.main(rest)
+    return int(rc or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
