@@ -21,6 +21,10 @@ accum_map          uint8       (T, N, N)     free fraction seen in the last ``ac
 global_free        uint8       (Hg, Wg)      free fraction seen over the whole episode, world frame
 occupancy          uint8       (Hg, Wg)      fraction of the cell covered by laser-blocking geometry, x 255
 place_label        int16       (T,)          id of the decal (digit) most visible in the frame, -1 if none
+scan_ranges        float32     (T, R)        laser ranges (m) of each step's scan, rays as in meta sensor.laser
+window_starts      int32       (W,)          first steps of the fixed training/evaluation windows
+window_accum       uint8       (W, k, N, N)  free fraction seen over steps s..s+j (s = window_starts[w]),
+                                             in the frame of step s+j; k = sensor.accum_window
 =================  ==========  ============  ====================================================================
 
 Free-fraction maps: 255 = the whole cell was seen free by the laser, 0 = unknown or occupied.
@@ -53,10 +57,13 @@ ARRAY_SPECS: dict[str, tuple[str, int, bool]] = {
     "global_free": ("uint8", 2, False),
     "occupancy": ("uint8", 2, False),
     "place_label": ("int16", 1, False),
+    "scan_ranges": ("float32", 2, False),
+    "window_starts": ("int32", 1, False),
+    "window_accum": ("uint8", 4, False),
 }
 #: arrays whose first axis is time
 PER_STEP = ("frames", "depth", "pose", "delta", "delta_measured", "pose_measured", "local_map", "accum_map",
-            "place_label")
+            "place_label", "scan_ranges")
 
 
 class EpisodeError(ValueError):
@@ -119,6 +126,14 @@ def validate_arrays(arrays: dict[str, np.ndarray], where: str = "episode") -> No
     if arrays["accum_map"].shape[1:] != n or n[0] != n[1]:
         raise EpisodeError(f"{where}: local_map {arrays['local_map'].shape} and accum_map "
                            f"{arrays['accum_map'].shape} must be (T, N, N) alike")
+    if ("window_starts" in arrays) != ("window_accum" in arrays):
+        raise EpisodeError(f"{where}: window_starts and window_accum come together")
+    if "window_accum" in arrays:
+        ws, wa = arrays["window_starts"], arrays["window_accum"]
+        if wa.shape[0] != ws.shape[0] or wa.shape[2:] != n:
+            raise EpisodeError(f"{where}: window_accum {wa.shape} must be (W={ws.shape[0]}, k, {n[0]}, {n[1]})")
+        if ws.size and (ws.min() < 0 or ws.max() + wa.shape[1] > T):
+            raise EpisodeError(f"{where}: window_starts run past the episode's {T} steps")
 
 
 def _crc(a: np.ndarray) -> int:
