@@ -1,0 +1,161 @@
+"""Loop-closure detection: a store of place descriptors of earlier steps, two gating masks and a threshold.
+
+Plain torch (no Lightning): used by ``ESMNSystem``, ``ESMNStream`` and the Figure-6 evaluation alike.
+
+At step ``b`` the current descriptor is compared with the stored descriptors of the earlier steps ``a`` that pass
+both masks of the paper (Sec. IV-B):
+
+* **closeness**: the (measured) position of ``a`` lies within ``radius_m`` metres of the current position
+  (the authors gate with ``d^2 < 10 m^2``, i.e. 3.162 m);
+* **recency**: ``a`` is at least ``recent_window`` steps older than ``b`` (the authors exclude the last 80 frames).
+
+``score(b) = max over admissible a of similarity(a, b)`` (0 when nothing is admissible); a loop closure is reported
+when ``score >= alpha``. Similarities come from a describer (``place_describers.py``) and lie in [0, 1].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+
+#: the authors' gates (authors_code.md 5.3): sqrt(10) m and 80 frames
+AUTHORS_RADIUS_M: float = float(np.sqrt(10.0))
+AUTHORS_RECENT_WINDOW: int = 80
+
+Similarity = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+@dataclass(frozen=True)
+class LoopClosureMatch:
+    """A detected loop closure: the current ``step`` recognised the earlier step ``match`` with ``score``."""
+
+    step: int
+    match: int
+    score: float
+
+
+def admissible_mask(t: int, positions: torch.Tensor, current: torch.Tensor, radius_m: float | None,
+                    recent_window: int) -> torch.Tensor:
+    """Both gating masks for query step ``t`` against memory steps ``0..M-1`` (``M = len(positions)``).
+
+    positions: (M, 2) metres of the stored steps; current: (2,) metres. ``radius_m=None`` disables the closeness
+    gate (the authors' pixel-wise baseline). Returns a bool (M,) mask.
+    """
+    m = positions.shape[0]
+    steps = torch.arange(m, device=positions.device)
+    mask = steps <= (t - recent_window)
+    if radius_m is not None:
+        d2 = ((positions - current.reshape(1, 2)) ** 2).sum(-1)
+        mask &= d2 < radius_m ** 2
+    return mask
+
+
+def loop_closure_scores(similarity: np.ndarray | torch.Tensor, positions: np.ndarray | torch.Tensor,
+                        radius_m: float | None = AUTHORS_RADIUS_M,
+                        recent_window: int = AUTHORS_RECENT_WINDOW) -> tuple[np.ndarray, np.ndarray]:
+    """Offline scores of a whole episode: the batch form of ``LoopClosureDetector``.
+
+    similarity: (T, T) with ``similarity[a, b]`` between memory step a and query step b, in [0, 1].
+    positions: (T, 2) metres. Returns ``scores`` (T,) float64 (0 where nothing is admissible) and ``matches``
+    (T,) int64 (the best admissible a, -1 where none).
+    """
+    s = torch.as_tensor(np.asarray(similarity, dtype=np.float64) if not isinstance(similarity, torch.Tensor)
+                        else similarity.double())
+    p = torch.as_tensor(np.asarray(positions, dtype=np.float64) if not isinstance(positions, torch.Tensor)
+                        else positions.double())
+    T = s.shape[0]
+    if s.shape != (T, T) or p.shape != (T, 2):
+        raise ValueError(f"similarity must be (T, T) and positions (T, 2); got {tuple(s.shape)}, {tuple(p.shape)}")
+    a = torch.arange(T).reshape(T, 1)
+    b = torch.arange(T).reshape(1, T)
+    mask = a <= b - recent_window
+    if radius_m is not None:
+        d2 = ((p.reshape(T, 1, 2) - p.reshape(1, T, 2)) ** 2).sum(-1)
+        mask &= d2 < radius_m ** 2
+    masked = torch.where(mask, s, torch.full_like(s, -1.0))
+    best, idx = masked.max(dim=0)
+    has = mask.any(dim=0)
+    scores = torch.where(has, best.clamp_min(0.0), torch.zeros_like(best))
+    matches = torch.where(has, idx, torch.full_like(idx, -1))
+    return scores.numpy(), matches.numpy()
+
+
+class LoopClosureDetector:
+    """Online loop-closure detection over one episode.
+
+    similarity: ``(query (D,), memory (M, D)) -> (M,)`` in [0, 1] (a describer's ``similarity``).
+    radius_m: closeness gate on the measured positions (None: no spatial gate); recent_window: steps excluded
+    before the current one; alpha: score threshold for reporting a match. Descriptors are kept in a growing
+    buffer (amortised doubling), so a step costs O(admissible steps).
+    """
+
+    def __init__(self, similarity: Similarity, radius_m: float | None = AUTHORS_RADIUS_M,
+                 recent_window: int = AUTHORS_RECENT_WINDOW, alpha: float = 0.9) -> None:
+        if recent_window < 1:
+            raise ValueError(f"recent_window must be >= 1 (a step never matches itself), got {recent_window}")
+        if radius_m is not None and radius_m <= 0:
+            raise ValueError(f"radius_m must be > 0 or None, got {radius_m}")
+        self.similarity = similarity
+        self.radius_m = radius_m
+        self.recent_window = int(recent_window)
+        self.alpha = float(alpha)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every stored step (start of a new episode)."""
+        self._desc: torch.Tensor | None = None
+        self._pos = torch.zeros(0, 2, dtype=torch.float64)
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    @property
+    def descriptors(self) -> torch.Tensor:
+        """(M, D) stored descriptors, step order."""
+        return self._desc[: self._n] if self._desc is not None else torch.zeros(0, 0)
+
+    @property
+    def positions(self) -> torch.Tensor:
+        """(M, 2) stored positions (metres), step order."""
+        return self._pos[: self._n]
+
+    def add(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor) -> None:
+        """Store the descriptor (D,) and position (2,) of the next step."""
+        d = descriptor.detach().reshape(-1)
+        if self._desc is None:
+            self._desc = torch.empty(64, d.numel(), dtype=d.dtype, device=d.device)
+            self._pos = torch.empty(64, 2, dtype=torch.float64)
+        if d.numel() != self._desc.shape[1]:
+            raise ValueError(f"descriptor has {d.numel()} values, the store holds {self._desc.shape[1]}")
+        if self._n == self._desc.shape[0]:
+            self._desc = torch.cat([self._desc, torch.empty_like(self._desc)])
+            self._pos = torch.cat([self._pos, torch.empty_like(self._pos)])
+        self._desc[self._n] = d
+        self._pos[self._n] = torch.as_tensor(np.asarray(position, dtype=np.float64).reshape(-1)[:2])
+        self._n += 1
+
+    def query(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor) -> tuple[float, int]:
+        """Best admissible earlier step for the *next* step (index ``len(self)``): (score, match or -1)."""
+        t = self._n
+        if t == 0:
+            return 0.0, -1
+        cur = torch.as_tensor(np.asarray(position, dtype=np.float64).reshape(-1)[:2])
+        mask = admissible_mask(t, self.positions, cur, self.radius_m, self.recent_window)
+        idx = torch.nonzero(mask).reshape(-1)
+        if idx.numel() == 0:
+            return 0.0, -1
+        sims = self.similarity(descriptor.detach().reshape(-1), self.descriptors[idx.to(self._desc.device)])
+        best = int(torch.argmax(sims))
+        return float(sims[best].clamp_min(0.0)), int(idx[best])
+
+    def step(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor) -> LoopClosureMatch | None:
+        """Query, then store the current step. Returns the match when ``score >= alpha``, else None."""
+        score, match = self.query(descriptor, position)
+        t = self._n
+        self.add(descriptor, position)
+        if match >= 0 and score >= self.alpha:
+            return LoopClosureMatch(step=t, match=match, score=score)
+        return None
