@@ -1,0 +1,129 @@
+"""Triplets (anchor, positive, negative) of single views for pretraining the Place Unit.
+
+A batch: ``anchor``, ``positive``, ``negative`` (B,3,S,S) float32 in [-1, 1], plus ``anchor_idx``/``positive_idx``/
+``negative_idx`` (B,2) int64 = (episode index in the split, step) so every triplet can be checked against the poses.
+
+Sampling, within the anchor's world (all episodes of that world in the split):
+
+* positive: a view whose position is within ``r_pos`` metres of the anchor's (any heading), not the anchor itself,
+  and at least ``min_time_gap`` steps away when it comes from the same episode;
+* negative: a view farther than ``r_neg`` metres; when ``digits_negative`` and the anchor sees a decal
+  (place_label >= 0), the negative must see a different one (or none). ``hard_negatives``: only negatives within
+  ``r_neg + hard_band`` metres (the nearest wrong places), when the world has any.
+
+Anchors without a valid positive or negative are left out. Training draws fresh positives/negatives every epoch
+from (seed, epoch, index); val/test triplets depend on (seed, index) only.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+from torch.utils.data import Dataset
+
+from data_modules._common import (EpisodeDataModuleBase, EpisodeStore, decode_index, frames_to_tensor,
+                                  split_episodes)
+from esm_lit.episodes import EpisodeError
+
+
+class TripletDataset(Dataset):
+    """Triplets of one split; positions and labels are loaded at construction, frames lazily."""
+
+    def __init__(self, root: Path, split: str, r_pos: float, r_neg: float, image_size: int, seed: int,
+                 train: bool, digits_negative: bool = True, hard_negatives: bool = False, hard_band: float = 2.0,
+                 min_time_gap: int = 5):
+        if not 0 < r_pos <= r_neg:
+            raise ValueError(f"data.r_pos ({r_pos}) must be > 0 and <= data.r_neg ({r_neg})")
+        folders, metas = split_episodes(root, split)
+        self.store = EpisodeStore(folders, metas)
+        self.image_size, self.seed, self.train = int(image_size), int(seed), bool(train)
+        self.r_pos, self.r_neg, self.hard_band = float(r_pos), float(r_neg), float(hard_band)
+        self.digits_negative, self.hard_negatives = bool(digits_negative), bool(hard_negatives)
+        ep, step, xy, label, world = [], [], [], [], []
+        world_ids: dict[str, int] = {}
+        for e, folder in enumerate(folders):
+            a = self.store.arrays(e)
+            T = a["pose"].shape[0]
+            ep.append(np.full(T, e))
+            step.append(np.arange(T))
+            xy.append(np.asarray(a["pose"][:, :2], dtype=np.float64))
+            label.append(np.asarray(a["place_label"], dtype=np.int64) if "place_label" in a else np.full(T, -1))
+            world.append(np.full(T, world_ids.setdefault(metas[e]["world"]["name"], len(world_ids))))
+        self.ep, self.step, self.xy = np.concatenate(ep), np.concatenate(step), np.concatenate(xy)
+        self.label, world = np.concatenate(label), np.concatenate(world)
+        self.pools: list[np.ndarray] = []      # per world: global frame ids
+        self.positives: list[np.ndarray] = []  # per anchor: candidate frame ids
+        self.anchor_pool: list[int] = []
+        anchors: list[int] = []
+        for w in np.unique(world):
+            pool = np.flatnonzero(world == w)
+            tree = cKDTree(self.xy[pool])
+            for j, near in zip(pool, tree.query_ball_point(self.xy[pool], r=self.r_pos)):
+                cand = pool[np.asarray(near, dtype=np.int64)]
+                cand = cand[(self.ep[cand] != self.ep[j]) | (np.abs(self.step[cand] - self.step[j]) >= min_time_gap)]
+                if cand.size and self._negatives(j, pool).size:
+                    anchors.append(j)
+                    self.positives.append(cand)
+                    self.anchor_pool.append(len(self.pools))
+            self.pools.append(pool)
+        self.anchors = np.asarray(anchors, dtype=np.int64)
+        if not self.anchors.size:
+            raise EpisodeError(f"{root / split}: no anchor has a positive within r_pos={r_pos} m (>= {min_time_gap} "
+                               f"steps apart) and a negative beyond r_neg={r_neg} m")
+
+    def _negatives(self, j: int, pool: np.ndarray) -> np.ndarray:
+        d = np.hypot(*(self.xy[pool] - self.xy[j]).T)
+        ok = d > self.r_neg
+        if self.digits_negative and self.label[j] >= 0:
+            ok &= self.label[pool] != self.label[j]
+        if self.hard_negatives:
+            hard = ok & (d <= self.r_neg + self.hard_band)
+            if hard.any():
+                ok = hard
+        return pool[ok]
+
+    def __len__(self) -> int:
+        return len(self.anchors)
+
+    def triplet(self, k: int) -> tuple[int, int, int]:
+        """Global frame ids (anchor, positive, negative) of sample ``k`` (an EpochSampler index)."""
+        epoch, i = decode_index(k, len(self.anchors))
+        rng = np.random.default_rng([self.seed, epoch if self.train else 0, i])
+        j = int(self.anchors[i])
+        pos = self.positives[i]
+        neg = self._negatives(j, self.pools[self.anchor_pool[i]])
+        return j, int(pos[rng.integers(pos.size)]), int(neg[rng.integers(neg.size)])
+
+    def _frame(self, g: int) -> torch.Tensor:
+        frames = self.store.arrays(int(self.ep[g]))["frames"]
+        return frames_to_tensor(frames[int(self.step[g])][None], self.image_size)[0]
+
+    def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
+        ids = self.triplet(k)
+        out = {name: self._frame(g) for name, g in zip(("anchor", "positive", "negative"), ids)}
+        for name, g in zip(("anchor_idx", "positive_idx", "negative_idx"), ids):
+            out[name] = torch.tensor([self.ep[g], self.step[g]], dtype=torch.long)
+        return out
+
+
+class TripletDataModule(EpisodeDataModuleBase, L.LightningDataModule):
+    """Place-Unit triplets from ``<root>/<split>/`` episodes (see the module docstring for the sampling rules)."""
+
+    def __init__(self, root: str | None = None, r_pos: float = 1.0, r_neg: float = 3.0, batch_size: int = 32,
+                 digits_negative: bool = True, hard_negatives: bool = False, hard_band: float = 2.0,
+                 min_time_gap: int = 5, image_size: int = 64, num_workers: int = 0, seed: int = 0,
+                 train_split: str | None = "train", val_split: str | None = "val", test_split: str | None = "test",
+                 predict_split: str | None = "test"):
+        super().__init__()
+        self.root, self.r_pos, self.r_neg, self.batch_size = root, r_pos, r_neg, batch_size
+        self.digits_negative, self.hard_negatives, self.hard_band = digits_negative, hard_negatives, hard_band
+        self.min_time_gap, self.image_size, self.num_workers, self.seed = min_time_gap, image_size, num_workers, seed
+        self.splits = {"train": train_split, "val": val_split, "test": test_split, "predict": predict_split}
+        self._datasets: dict[str, Dataset] = {}
+
+    def make_dataset(self, split: str, train: bool) -> TripletDataset:
+        return TripletDataset(self.root, split, self.r_pos, self.r_neg, self.image_size, self.seed, train,
+                              self.digits_negative, self.hard_negatives, self.hard_band, self.min_time_gap)
