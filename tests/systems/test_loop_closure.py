@@ -8,9 +8,10 @@ import pytest
 import torch
 from scipy.spatial.distance import cdist
 
-from esm_lit.systems.loop_closure import LoopClosureDetector, admissible_mask, loop_closure_scores
+from esm_lit.models.pu import pair_distance
+from esm_lit.systems.loop_closure import LoopClosureDetector, admissible_mask, best_matches
 from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
-                                              embedding_distances, similarity_matrix)
+                                              similarity_matrix)
 
 
 def _position_features(xy: np.ndarray, dim: int = 64, seed: int = 0) -> torch.Tensor:
@@ -22,7 +23,7 @@ def _position_features(xy: np.ndarray, dim: int = 64, seed: int = 0) -> torch.Te
 
 
 def _mse_similarity(q, m):
-    return 1.0 / (1.0 + embedding_distances(q, m, "mse"))
+    return 1.0 / (1.0 + pair_distance(m, q.reshape(1, -1).expand_as(m), "mse"))
 
 
 def _circle(T: int = 240, r: float = 3.0, laps: float = 1.15) -> np.ndarray:
@@ -78,7 +79,7 @@ def test_online_detector_equals_offline_scores():
     xy = _circle(T=180)
     desc = _position_features(xy, seed=3)
     sim = 1.0 / (1.0 + torch.cdist(desc.double(), desc.double()) ** 2 / desc.shape[1])
-    scores, matches = loop_closure_scores(sim.numpy(), xy, radius_m=2.0, recent_window=40)
+    scores, matches = best_matches(sim.numpy(), xy, radius_m=2.0, recent_window=40)
     det = LoopClosureDetector(_mse_similarity, radius_m=2.0, recent_window=40, alpha=0.0)
     for t in range(len(xy)):
         s, m = det.query(desc[t], xy[t])

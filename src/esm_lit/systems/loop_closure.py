@@ -20,6 +20,8 @@ from typing import Callable
 import numpy as np
 import torch
 
+from esm_lit.metrics.loop_closure_scores import admissible_pairs
+
 #: the authors' gates (authors_code.md 5.3): sqrt(10) m and 80 frames
 AUTHORS_RADIUS_M: float = float(np.sqrt(10.0))
 AUTHORS_RECENT_WINDOW: int = 80
@@ -52,30 +54,24 @@ def admissible_mask(t: int, positions: torch.Tensor, current: torch.Tensor, radi
     return mask
 
 
-def loop_closure_scores(similarity: np.ndarray | torch.Tensor, positions: np.ndarray | torch.Tensor,
-                        radius_m: float | None = AUTHORS_RADIUS_M,
-                        recent_window: int = AUTHORS_RECENT_WINDOW) -> tuple[np.ndarray, np.ndarray]:
-    """Offline scores of a whole episode: the batch form of ``LoopClosureDetector``.
+def best_matches(similarity: np.ndarray | torch.Tensor, positions: np.ndarray | torch.Tensor,
+                 radius_m: float | None = AUTHORS_RADIUS_M,
+                 recent_window: int = AUTHORS_RECENT_WINDOW) -> tuple[np.ndarray, np.ndarray]:
+    """Offline form of ``LoopClosureDetector`` over a whole episode (masks from ``metrics.admissible_pairs``).
 
     similarity: (T, T) with ``similarity[a, b]`` between memory step a and query step b, in [0, 1].
     positions: (T, 2) metres. Returns ``scores`` (T,) float64 (0 where nothing is admissible) and ``matches``
     (T,) int64 (the best admissible a, -1 where none).
     """
-    s = torch.as_tensor(np.asarray(similarity, dtype=np.float64) if not isinstance(similarity, torch.Tensor)
-                        else similarity.double())
-    p = torch.as_tensor(np.asarray(positions, dtype=np.float64) if not isinstance(positions, torch.Tensor)
-                        else positions.double())
+    s = torch.as_tensor(np.asarray(similarity, dtype=np.float64)) if not isinstance(similarity, torch.Tensor) \
+        else similarity.double().cpu()
+    p = torch.as_tensor(np.asarray(positions, dtype=np.float64)) if not isinstance(positions, torch.Tensor) \
+        else positions.double().cpu()
     T = s.shape[0]
     if s.shape != (T, T) or p.shape != (T, 2):
         raise ValueError(f"similarity must be (T, T) and positions (T, 2); got {tuple(s.shape)}, {tuple(p.shape)}")
-    a = torch.arange(T).reshape(T, 1)
-    b = torch.arange(T).reshape(1, T)
-    mask = a <= b - recent_window
-    if radius_m is not None:
-        d2 = ((p.reshape(T, 1, 2) - p.reshape(1, T, 2)) ** 2).sum(-1)
-        mask &= d2 < radius_m ** 2
-    masked = torch.where(mask, s, torch.full_like(s, -1.0))
-    best, idx = masked.max(dim=0)
+    mask = admissible_pairs(T, p if radius_m is not None else None, recent_window, radius_m)
+    best, idx = torch.where(mask, s, torch.full_like(s, -1.0)).max(dim=0)
     has = mask.any(dim=0)
     scores = torch.where(has, best.clamp_min(0.0), torch.zeros_like(best))
     matches = torch.where(has, idx, torch.full_like(idx, -1))

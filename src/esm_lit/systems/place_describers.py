@@ -27,6 +27,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from esm_lit.models.pu import pair_distance
 from esm_lit.systems.preprocess import frames_to_network
 
 
@@ -44,17 +45,6 @@ def similarity_matrix(describer: PlaceDescriber, desc: torch.Tensor) -> np.ndarr
     return torch.cat(cols, dim=1).double().cpu().numpy()
 
 
-def embedding_distances(query: torch.Tensor, memory: torch.Tensor, distance: str) -> torch.Tensor:
-    """Distances (M,) between an embedding (D,) and embeddings (M, D): 'mse' (mean square, the paper's D) or
-    'l1' (sum of absolute differences, the authors' PairwiseDistance(1))."""
-    diff = memory - query.reshape(1, -1)
-    if distance == "mse":
-        return diff.pow(2).mean(-1)
-    if distance == "l1":
-        return diff.abs().sum(-1)
-    raise ValueError(f"distance must be 'mse' or 'l1', got {distance!r}")
-
-
 class PlaceUnitDescriber:
     """The Place Unit as a describer: ``net`` maps (B, 3, S, S) in [-1, 1] to (B, 128) embeddings."""
 
@@ -62,7 +52,7 @@ class PlaceUnitDescriber:
 
     def __init__(self, net: nn.Module, image_size: int = 64, distance: str = "mse", batch_size: int = 64) -> None:
         self.net, self.image_size, self.distance, self.batch_size = net, int(image_size), distance, int(batch_size)
-        embedding_distances(torch.zeros(1), torch.zeros(1, 1), distance)  # validates the name early
+        pair_distance(torch.zeros(1, 1), torch.zeros(1, 1), distance)  # validates the name early
 
     @torch.no_grad()
     def describe(self, frames: np.ndarray | torch.Tensor) -> torch.Tensor:
@@ -77,7 +67,7 @@ class PlaceUnitDescriber:
         return out
 
     def similarity(self, query: torch.Tensor, memory: torch.Tensor) -> torch.Tensor:
-        return 1.0 / (1.0 + embedding_distances(query, memory, self.distance))
+        return 1.0 / (1.0 + pair_distance(memory, query.reshape(1, -1).expand_as(memory), self.distance))
 
 
 class PixelwiseDescriber:
