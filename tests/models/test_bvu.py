@@ -93,8 +93,10 @@ def test_finer_state_blurs_less_on_a_random_walk():
     blocks = (rng.uniform(size=(4, N // 4, N // 4)) > 0.5).astype(np.float32)  # sharp 4-cell structures
     m = torch.as_tensor(blocks.repeat(4, 1).repeat(4, 2))
     walk = np.stack([rng.uniform(0, 0.1, 30), rng.uniform(-0.05, 0.05, 30), rng.uniform(-0.17, 0.17, 30)], 1)
-    inner = slice(10, 22)  # never leaves the map on this walk (< 1.5 m from the agent)
-    assert np.abs(G.integrate(walk)[:, :2]).max() < 1.5
+    reach = np.hypot(*G.integrate(walk)[:, :2].T).max()  # farthest the agent gets, metres
+    half = int((EXTENT / 2 - reach) / CELL) - 1  # cells that never leave the map
+    assert half >= 4
+    inner = slice(N // 2 - half, N // 2 + half)
     err = {u: ((warp_roundtrip(m, torch.as_tensor(walk), EXTENT, u) - m)[:, inner, inner] ** 2).mean().item()
            for u in (1, 4)}
     assert err[4] < 0.5 * err[1]  # measured: 0.037 vs 0.165 (bench: models.warp_blur_*)
