@@ -49,6 +49,9 @@ class World:
     kind: str = "maze"          # "maze", "indoor", "sdf", ...
     seed: int | None = None
     start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    floor_texture: str = "concrete"     # texture name (sim/textures.py) of the floor; "" = flat lighting.floor_rgb
+    ceiling_texture: str = "plaster"    # texture of the ceiling, used when ceiling_height > 0
+    ceiling_height: float = 0.0         # metres; 0 = no ceiling (open sky shaded from lighting.ceiling_rgb)
 
     def __post_init__(self) -> None:
         self.segments = np.asarray(self.segments, dtype=np.float64).reshape(-1, 4)
@@ -108,4 +111,5 @@ class World:
         for a in (self.segments, self.thickness, self.height, self.texture, self.decal, self.blocks_laser):
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((self.textures, self.lighting, self.kind, self.start_pose)).encode())
+        h.update(repr((self.floor_texture, self.ceiling_texture, float(self.ceiling_height))).encode())
         return h.hexdigest()

@@ -1,0 +1,260 @@
+"""The numba kernel behind sim/render.py: a 2.5D column raycaster over a uniform grid of footprint edges.
+
+For every (frame, column) ray it walks the grid cells along the ray (Amanatides-Woo), intersects the edges
+binned in each cell, and paints box faces near to far: a box standing on the floor at depth z spans the rows from
+its top ``cy - f (h - cam) / z`` down to its floor point ``cy + f cam / z``, and any farther box can only show above
+the highest top painted so far (``lim``), because its floor point is higher on screen. A ray leaving a box (its
+back face) paints the box's top colour, which is exactly the visible top face of a box lower than the camera.
+Rows no box covered get floor/ceiling (or sky). The walk stops once the tallest box of the world could no longer
+show above ``lim``. Depth is metres along the optical axis (the ray parameter, since the ray's forward component is
+1); floor/ceiling/sky pixels get +inf.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+MAX_HITS_PER_CELL = 64
+
+
+@nb.njit(cache=True, fastmath=True, nogil=True)
+def _shade_store(rgb, b, r, w, c0, c1, c2, fog_a, fog_rgb):
+    """Fog-mix a colour in [0, 255] and store it as uint8."""
+    c0 = c0 * fog_a + fog_rgb[0] * (1.0 - fog_a)
+    c1 = c1 * fog_a + fog_rgb[1] * (1.0 - fog_a)
+    c2 = c2 * fog_a + fog_rgb[2] * (1.0 - fog_a)
+    rgb[b, r, w, 0] = np.uint8(min(255.0, c0 + 0.5))
+    rgb[b, r, w, 1] = np.uint8(min(255.0, c1 + 0.5))
+    rgb[b, r, w, 2] = np.uint8(min(255.0, c2 + 0.5))
+
+
+@nb.njit(cache=True, fastmath=True, nogil=True)
+def render_frames(b0, b1, poses, col_l, focal, cam_h, edges, enorm, elen, eheight, etex, edecal, eshade, etop,
+                  grid, cell_start, cell_edges, hmax, tex, floor_tex, ceil_tex, bg_kind, bg_z, bg_lv, bg_fog,
+                  bg_rgb, fog_density, fog_rgb, rgb, depth, decal_px):
+    """poses (B, 3); col_l (W,) left component per unit forward of each column ray; edges (E, 4) x0 y0 dx dy;
+    enorm (E, 2) outward unit normals; elen, eheight (E,); etex (E,) texture slot; edecal (E,) decal slot or -1;
+    eshade (E,) light factor; etop (E, 3) top colour; grid (5,) x0, y0, cell, nx, ny; cell_start (nx*ny+1,),
+    cell_edges: CSR grid of edge ids; tex (NT, NL, S, S, 3) uint8 mip stacks; floor_tex, ceil_tex (NL, S, S, 3);
+    per background row (H,): bg_kind 0 floor / 1 ceiling / 2 sky, bg_z depth of the plane, bg_lv mip level,
+    bg_fog fog factor, bg_rgb (H, 3) light factor (floor/ceiling) or colour (sky).
+    Writes frames b0..b1-1 of rgb (B, H, W, 3) uint8, depth (B, H, W) float32, decal_px (B, W, ND) int32.
+    """
+    grid_x0 = grid[0]
+    grid_y0 = grid[1]
+    grid_cell = grid[2]
+    grid_nx = int(grid[3])
+    grid_ny = int(grid[4])
+    H = rgb.shape[1]
+    W = rgb.shape[2]
+    S = tex.shape[2]
+    NL = tex.shape[1]
+    mask = S - 1
+    cy = H / 2.0
+    inf = np.float32(np.inf)
+    covered = np.zeros(H, np.bool_)
+    hit_t = np.empty(MAX_HITS_PER_CELL)
+    hit_s = np.empty(MAX_HITS_PER_CELL)
+    hit_k = np.empty(MAX_HITS_PER_CELL, np.int64)
+    for n in range(b0 * W, b1 * W):
+        b = n // W
+        w = n % W
+        x = poses[b, 0]
+        y = poses[b, 1]
+        c = math.cos(poses[b, 2])
+        s = math.sin(poses[b, 2])
+        dl = col_l[w]
+        dx = c - s * dl
+        dy = s + c * dl
+        covered[:] = False
+        lim = H                       # rows < lim are above every box painted so far
+        # --- ray vs grid bounds (slab test)
+        gx1 = grid_x0 + grid_nx * grid_cell
+        gy1 = grid_y0 + grid_ny * grid_cell
+        t0 = 0.0
+        t1 = 1e30
+        if abs(dx) > 1e-12:
+            ta = (grid_x0 - x) / dx
+            tb = (gx1 - x) / dx
+            t0 = max(t0, min(ta, tb))
+            t1 = min(t1, max(ta, tb))
+        elif x < grid_x0 or x >= gx1:
+            t1 = -1.0
+        if abs(dy) > 1e-12:
+            ta = (grid_y0 - y) / dy
+            tb = (gy1 - y) / dy
+            t0 = max(t0, min(ta, tb))
+            t1 = min(t1, max(ta, tb))
+        elif y < grid_y0 or y >= gy1:
+            t1 = -1.0
+        if t1 > t0:
+            px = x + t0 * dx
+            py = y + t0 * dy
+            ix = min(max(int(math.floor((px - grid_x0) / grid_cell)), 0), grid_nx - 1)
+            iy = min(max(int(math.floor((py - grid_y0) / grid_cell)), 0), grid_ny - 1)
+            step_x = 1 if dx > 0 else -1
+            step_y = 1 if dy > 0 else -1
+            if dx > 1e-12:
+                tmx = (grid_x0 + (ix + 1) * grid_cell - x) / dx
+                tdx = grid_cell / dx
+            elif dx < -1e-12:
+                tmx = (grid_x0 + ix * grid_cell - x) / dx
+                tdx = -grid_cell / dx
+            else:
+                tmx = 1e30
+                tdx = 1e30
+            if dy > 1e-12:
+                tmy = (grid_y0 + (iy + 1) * grid_cell - y) / dy
+                tdy = grid_cell / dy
+            elif dy < -1e-12:
+                tmy = (grid_y0 + iy * grid_cell - y) / dy
+                tdy = -grid_cell / dy
+            else:
+                tmy = 1e30
+                tdy = 1e30
+            t_in = t0
+            while True:
+                t_out = min(tmx, tmy, t1)
+                cell = iy * grid_nx + ix
+                nh = 0
+                for q in range(cell_start[cell], cell_start[cell + 1]):
+                    k = cell_edges[q]
+                    ex = edges[k, 2]
+                    ey = edges[k, 3]
+                    den = dx * ey - dy * ex
+                    if abs(den) < 1e-12:
+                        continue
+                    wx = edges[k, 0] - x
+                    wy = edges[k, 1] - y
+                    t = (wx * ey - wy * ex) / den
+                    if t < t_in or t >= t_out or t < 1e-3:
+                        continue
+                    sp = (wx * dy - wy * dx) / den
+                    if sp < 0.0 or sp > 1.0:
+                        continue
+                    if nh < MAX_HITS_PER_CELL:
+                        # insertion sort by t
+                        j = nh
+                        while j > 0 and hit_t[j - 1] > t:
+                            hit_t[j] = hit_t[j - 1]
+                            hit_s[j] = hit_s[j - 1]
+                            hit_k[j] = hit_k[j - 1]
+                            j -= 1
+                        hit_t[j] = t
+                        hit_s[j] = sp
+                        hit_k[j] = k
+                        nh += 1
+                for m in range(nh):
+                    if lim <= 0:
+                        break
+                    z = hit_t[m]
+                    k = hit_k[m]
+                    y_top = cy - focal * (eheight[k] - cam_h) / z
+                    y_bot = cy + focal * cam_h / z
+                    ra = int(math.ceil(y_top - 0.5))
+                    rb = int(math.ceil(y_bot - 0.5))
+                    if ra < 0:
+                        ra = 0
+                    if rb > lim:
+                        rb = lim
+                    if ra >= rb:
+                        continue
+                    fog_a = math.exp(-fog_density * z)
+                    zf = np.float32(z)
+                    front = dx * enorm[k, 0] + dy * enorm[k, 1] < 0.0
+                    if not front:
+                        t0c = etop[k, 0]
+                        t1c = etop[k, 1]
+                        t2c = etop[k, 2]
+                        for r in range(ra, rb):
+                            _shade_store(rgb, b, r, w, t0c, t1c, t2c, fog_a, fog_rgb)
+                            depth[b, r, w] = zf
+                            covered[r] = True
+                    else:
+                        slot = etex[k]
+                        sh = eshade[k]
+                        dk = edecal[k]
+                        # texels per pixel, stretched by the obliqueness of the face
+                        obl = abs(dx * enorm[k, 0] + dy * enorm[k, 1]) / math.sqrt(dx * dx + dy * dy)
+                        if dk >= 0:
+                            u = min(int(hit_s[m] * S), S - 1)
+                            fp = z * S / (focal * max(min(elen[k], eheight[k]), 1e-3) * max(obl, 0.1))
+                        else:
+                            u = int(math.floor(hit_s[m] * elen[k] * S)) & mask
+                            fp = z * S / (focal * max(obl, 0.1))
+                        lv = 0
+                        while fp >= 2.0 and lv < NL - 1:
+                            fp *= 0.5
+                            lv += 1
+                        for r in range(ra, rb):
+                            hgt = cam_h + (cy - (r + 0.5)) * z / focal
+                            if dk >= 0:
+                                v = min(max(int((eheight[k] - hgt) / eheight[k] * S), 0), S - 1)
+                            else:
+                                v = int(math.floor(-hgt * S)) & mask
+                            _shade_store(rgb, b, r, w, tex[slot, lv, v, u, 0] * sh, tex[slot, lv, v, u, 1] * sh,
+                                         tex[slot, lv, v, u, 2] * sh, fog_a, fog_rgb)
+                            depth[b, r, w] = zf
+                            covered[r] = True
+                        if dk >= 0:
+                            decal_px[b, w, dk] += rb - ra
+                    if ra < lim:
+                        lim = ra
+                if lim <= 0:
+                    break
+                # can any box beyond t_out still show above lim?
+                if hmax > cam_h:
+                    y_best = cy - focal * (hmax - cam_h) / t_out
+                else:
+                    y_best = cy
+                if int(math.ceil(y_best - 0.5)) >= lim:
+                    break
+                if t_out >= t1:
+                    break
+                t_in = t_out
+                if tmx < tmy:
+                    ix += step_x
+                    tmx += tdx
+                    if ix < 0 or ix >= grid_nx:
+                        break
+                else:
+                    iy += step_y
+                    tmy += tdy
+                    if iy < 0 or iy >= grid_ny:
+                        break
+        # --- background: floor below the horizon, ceiling or sky above (per-row constants precomputed)
+        for r in range(H):
+            if covered[r]:
+                continue
+            depth[b, r, w] = inf
+            kind = bg_kind[r]
+            if kind == 2:
+                _shade_store(rgb, b, r, w, bg_rgb[r, 0], bg_rgb[r, 1], bg_rgb[r, 2], 1.0, fog_rgb)
+                continue
+            z = bg_z[r]
+            lv = bg_lv[r]
+            u = int(math.floor((x + z * dx) * S)) & mask
+            v = int(math.floor(-(y + z * dy) * S)) & mask
+            if kind == 0:
+                _shade_store(rgb, b, r, w, floor_tex[lv, v, u, 0] * bg_rgb[r, 0], floor_tex[lv, v, u, 1] * bg_rgb[r, 1],
+                             floor_tex[lv, v, u, 2] * bg_rgb[r, 2], bg_fog[r], fog_rgb)
+            else:
+                _shade_store(rgb, b, r, w, ceil_tex[lv, v, u, 0] * bg_rgb[r, 0], ceil_tex[lv, v, u, 1] * bg_rgb[r, 1],
+                             ceil_tex[lv, v, u, 2] * bg_rgb[r, 2], bg_fog[r], fog_rgb)
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def render_frames_parallel(poses, col_l, focal, cam_h, edges, enorm, elen, eheight, etex, edecal, eshade, etop,
+                           grid, cell_start, cell_edges, hmax, tex, floor_tex, ceil_tex, bg_kind, bg_z, bg_lv,
+                           bg_fog, bg_rgb, fog_density, fog_rgb, rgb, depth, decal_px):
+    """render_frames over all frames, frames split across numba threads (same arguments minus b0, b1)."""
+    n_chunks = min(poses.shape[0], 4 * nb.get_num_threads())
+    step = (poses.shape[0] + n_chunks - 1) // n_chunks
+    for ch in nb.prange(n_chunks):
+        b0 = ch * step
+        b1 = min(poses.shape[0], b0 + step)
+        render_frames(b0, b1, poses, col_l, focal, cam_h, edges, enorm, elen, eheight, etex, edecal, eshade,
+                      etop, grid, cell_start, cell_edges, hmax, tex, floor_tex, ceil_tex, bg_kind, bg_z, bg_lv,
+                      bg_fog, bg_rgb, fog_density, fog_rgb, rgb, depth, decal_px)
