@@ -154,3 +154,26 @@ def test_presets():
     assert G.local_map_preset("paper") == (32, 7.68)
     with pytest.raises(ValueError, match="unknown local map preset"):
         G.local_map_preset("nope")
+
+
+def test_window_to_grid_matrix_samples_the_window_cell_centres():
+    """The window's cell centres land where agent_to_world + world_to_grid put them; the inverse undoes it."""
+    for _ in range(20):
+        pose = random_poses(1)[0] * np.array([0.2, 0.2, 1.0])
+        origin, cell, H, W, n = (-9.0, 7.0), 0.3, 50, 60, 8
+        theta = G.window_to_grid_matrix(pose, origin, cell, (H, W), (n, n))
+        grid = torch.nn.functional.affine_grid(theta, [1, 1, n, n], align_corners=False)[0].numpy()
+        uv = np.stack([(grid[..., 1] + 1) * H / 2, (grid[..., 0] + 1) * W / 2], -1)
+        oracle = G.world_to_grid(G.agent_to_world(pose, G.cell_centres_agent(n, cell)), origin, cell)
+        np.testing.assert_allclose(uv, oracle, atol=1e-9)
+        inv = G.grid_to_window_matrix(pose, origin, cell, (H, W), (n, n))
+        back = torch.nn.functional.affine_grid(inv, [1, 1, H, W], align_corners=False)[0].numpy()
+        w_uv = G.agent_to_map(G.world_to_agent(pose, G.world_grid_cell_centres((H, W), origin, cell)), n, cell)
+        np.testing.assert_allclose(np.stack([(back[..., 1] + 1) * n / 2, (back[..., 0] + 1) * n / 2], -1), w_uv,
+                                   atol=1e-9)
+
+
+def test_window_to_grid_matrix_identity_at_heading_north():
+    """Heading north (+y) at the centre of a world map of the window's size: the window is the map itself."""
+    theta = G.window_to_grid_matrix((0.0, 0.0, np.pi / 2), (-2.0, 2.0), 0.25, (16, 16), (16, 16))
+    np.testing.assert_allclose(theta[0].numpy(), [[1, 0, 0], [0, 1, 0]], atol=1e-12)

@@ -288,6 +288,39 @@ def warp_map(maps: torch.Tensor, delta: ArrayLike, extent: float | ArrayLike) ->
     return out.squeeze(1) if squeeze else out
 
 
+def window_to_grid_matrix(pose: ArrayLike, origin: ArrayLike, cell: float, grid_shape: tuple[int, int],
+                          window_shape: tuple[int, int]) -> torch.Tensor:
+    """``affine_grid`` matrices (align_corners=False) that sample an egocentric window out of a world map.
+
+    The window is an (h, w) egocentric map of cell ``cell`` centred on the agent at ``pose`` (forward up, left
+    image-left); the world map (H, W) = ``grid_shape`` has its top-left corner at ``origin`` (rows south, cell
+    ``cell``). ``grid_sample(world, affine_grid(theta, (B, C, h, w)))`` then gives the window.
+    pose: (3,) or (B, 3). Returns (B, 2, 3) float64.
+
+    Derivation: window normalised (xn, yn) is the agent point f = -yn*h*cell/2, l = -xn*w*cell/2; the world point
+    (px + c f - s l, py + s f + c l) has world-map normalised coords Xn = 2(x - x0)/(cell W) - 1,
+    Yn = 2(y0 - y)/(cell H) - 1, which is affine in (xn, yn) with the matrix below.
+    """
+    p = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
+    H, W = grid_shape
+    h, w = window_shape
+    x0, y0 = float(origin[0]), float(origin[1])
+    c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+    bx = 2.0 * (p[:, 0] - x0) / (cell * W) - 1.0
+    by = 2.0 * (y0 - p[:, 1]) / (cell * H) - 1.0
+    theta = np.stack([np.stack([s * w / W, -c * h / W, bx], -1), np.stack([c * w / H, s * h / H, by], -1)], 1)
+    return torch.as_tensor(theta)
+
+
+def grid_to_window_matrix(pose: ArrayLike, origin: ArrayLike, cell: float, grid_shape: tuple[int, int],
+                          window_shape: tuple[int, int]) -> torch.Tensor:
+    """Inverse of ``window_to_grid_matrix``: (B, 2, 3) float64 matrices that sample the egocentric window at the
+    cells of the world map (``affine_grid(theta, (B, C, H, W))``), for splatting a local map into a world map."""
+    fwd = window_to_grid_matrix(pose, origin, cell, grid_shape, window_shape)
+    full = torch.cat([fwd, fwd.new_tensor([0.0, 0.0, 1.0]).expand(fwd.shape[0], 1, 3)], dim=1)
+    return torch.linalg.inv(full)[:, :2]
+
+
 def stnbhwd_to_torch(T: ArrayLike, size: int) -> np.ndarray:
     """Convert the authors' stnbhwd 2x3 matrix (align_corners=True, (row, col, 1) ordering) to a PyTorch
     ``affine_grid`` matrix for ``align_corners=False`` on a ``size`` x ``size`` map. T: (..., 2, 3).
