@@ -1,0 +1,132 @@
+"""Laser ground truth against world geometry, matplotlib's point-in-polygon and geometry.py's warp."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.path import Path as MplPath
+
+from esm_lit import geometry as geo
+from esm_lit.sim import gt
+from esm_lit.sim.laser import Laser, LaserSpec
+from sim_worlds import cluttered_room, point_in_boxes, segments_cross, square_room
+
+SIZE, EXTENT, SS = 32, 7.68, 8
+
+
+def _free_poses(world, n, seed, lo=-3.5, hi=3.5):
+    rng = np.random.default_rng(seed)
+    p = np.column_stack([rng.uniform(lo, hi, (4 * n, 2)), rng.uniform(-np.pi, np.pi, 4 * n)])
+    p = p[~point_in_boxes(world, p[:, :2], shrink=-0.4, laser_only=False)]     # 0.4 m from every box
+    return p[:n]
+
+
+def _subcells(poses, r, hits, angles, target, size=SIZE, ss=SS):
+    """The sub-cell indicator: the same map at ss-times finer cells with supersample 1."""
+    return gt.free_fraction_map(poses, angles, r, target, size * ss, EXTENT, 1, hits=hits)
+
+
+def test_square_room_scan_gives_analytic_area():
+    """Walls on sub-cell boundaries (sub-cell 0.03 m): the free area is exact up to the chords between rays; a
+    rotated map adds boundary sampling error of at most half a sub-cell along the perimeter."""
+    side, th = 4.04, 0.2                                   # inner faces at +-1.92 m = 64 sub-cells
+    cell, sub = EXTENT / SIZE, EXTENT / SIZE / SS
+    laser = Laser(square_room(side, th), LaserSpec(full_circle=True, n_rays=720, max_range=10.0))
+    for heading, tol in ((0.0, 2e-3 * (side - th) ** 2), (0.5, 0.5 * sub * 4 * (side - th))):
+        pose = np.array([[0.3, -0.33, heading]])
+        r, hits = laser.scan(pose)
+        m = gt.free_fraction_map(pose, laser.angles, r, pose[0], SIZE, EXTENT, SS, hits=hits)
+        assert m.sum() * cell ** 2 == pytest.approx((side - th) ** 2, abs=tol)
+    # an 80-degree laser looking along +x from the centre sees the triangle to the east wall
+    laser80 = Laser(square_room(side, th), LaserSpec(fov_deg=80.0, n_rays=161, max_range=10.0))
+    c = np.zeros((1, 3))
+    r, hits = laser80.scan(c)
+    m = gt.free_fraction_map(c, laser80.angles, r, c[0], SIZE, EXTENT, SS, hits=hits)
+    d = side / 2 - th / 2
+    assert m.sum() * cell ** 2 == pytest.approx(d * d * np.tan(np.radians(40.0)), rel=3e-3)
+
+
+def test_block_mean_of_subcells_is_the_map():
+    world = cluttered_room(seed=2)
+    laser = Laser(world, LaserSpec(n_rays=91))
+    poses = _free_poses(world, 5, seed=1)
+    r, hits = laser.scan(poses)
+    m = gt.free_fraction_map(poses, laser.angles, r, poses[-1], SIZE, EXTENT, SS, hits=hits)
+    fine = _subcells(poses, r, hits, laser.angles, poses[-1])
+    assert set(np.unique(fine)) <= {0.0, 1.0}
+    np.testing.assert_allclose(m, geo.block_mean(fine, SS), atol=1e-6)
+
+
+def test_rasteriser_matches_point_in_polygon():
+    world = cluttered_room(seed=4)
+    laser = Laser(world, LaserSpec(n_rays=61, fov_deg=100))
+    poses = _free_poses(world, 6, seed=5)
+    r, hits = laser.scan(poses)
+    verts, nverts = gt.scan_polygons(poses, laser.angles, r, hits)
+    target = poses[0]
+    fine = _subcells(poses, r, hits, laser.angles, target).astype(bool)
+    centres = geo.agent_to_world(target, geo.cell_centres_agent(SIZE * SS, EXTENT / (SIZE * SS)))
+    inside = np.zeros(fine.shape, bool)
+    for k in range(len(poses)):
+        inside |= MplPath(verts[k, :nverts[k]]).contains_points(centres.reshape(-1, 2)).reshape(fine.shape)
+    assert (fine != inside).mean() < 1e-3          # disagreements only on polygon boundaries (ties)
+    assert fine.sum() > 1000
+
+
+def test_no_free_space_inside_or_behind_walls():
+    world = cluttered_room(seed=0)
+    spec = LaserSpec(n_rays=181)
+    laser = Laser(world, spec)
+    poses = _free_poses(world, 8, seed=2)
+    r, hits = laser.scan(poses)
+    target = poses[-1]
+    fine = _subcells(poses, r, hits, laser.angles, target)
+    sub = EXTENT / (SIZE * SS)
+    centres = geo.agent_to_world(target, geo.cell_centres_agent(SIZE * SS, sub))
+    free_pts = centres[fine > 0]
+    # no free sub-cell centre inside a laser-visible box footprint (beyond a one-sub-cell boundary band)
+    assert not point_in_boxes(world, free_pts, shrink=sub, min_height=spec.height).any()
+    # every free cell has a sub-cell visible (no wall crossing) from some scan origin
+    m = geo.block_mean(fine, SS)
+    edges = laser.edges
+    cells = centres.reshape(SIZE, SS, SIZE, SS, 2)
+    for (i, j) in zip(*np.nonzero(m > 0)):
+        pts = cells[i, :, j, :].reshape(-1, 2)[fine.reshape(SIZE, SS, SIZE, SS)[i, :, j, :].reshape(-1) > 0]
+        seen = np.zeros(len(pts), bool)
+        for p in poses:
+            seen |= ~segments_cross(np.broadcast_to(p[:2], pts.shape), pts, edges)
+            if seen.any():
+                break
+        assert seen.any(), f"cell {(i, j)} is free but no sub-cell is visible from any scan origin"
+
+
+def test_agent_cell_is_free():
+    """The agent stands on the corner of the four central cells: a 90-degree laser sees half of each forward one
+    (|l| < f), a full-circle laser all four."""
+    world = cluttered_room(seed=0)
+    c = SIZE // 2
+    for p in _free_poses(world, 5, seed=7):
+        for full in (False, True):
+            laser = Laser(world, LaserSpec(full_circle=full, n_rays=180))
+            r, hits = laser.scan(p[None])
+            m = gt.free_fraction_map(p[None], laser.angles, r, p, SIZE, EXTENT, SS, hits=hits)
+            if full:
+                assert (m[c - 1:c + 1, c - 1:c + 1] > 0.9).all()
+            else:
+                np.testing.assert_allclose(m[c - 1, c - 1:c + 1], 0.5, atol=0.07)
+                assert (m[c:, :] == 0).all()                               # nothing behind a forward laser
+
+
+def test_occupancy_fraction_of_a_box():
+    corners = np.array([[[0.1, 0.1], [0.5, 0.1], [0.5, 0.3], [0.1, 0.3]]])
+    origin, shape = gt.global_grid((0.0, 0.0, 1.0, 1.0), 0.1)
+    occ = gt.occupancy_fraction(corners, origin, shape, 0.1, supersample=4)
+    assert occ.sum() * 0.01 == pytest.approx(0.4 * 0.2)
+    uv = geo.world_to_grid(np.array([0.3, 0.2]), origin, 0.1).astype(int)
+    assert occ[uv[0], uv[1]] == 1.0 and occ[0, 0] == 0.0
+
+
+def test_free_fraction_map_bad_input_names_key():
+    with pytest.raises(ValueError, match="maps.size"):
+        gt.free_fraction_map(np.zeros((1, 3)), np.linspace(-1, 1, 5), np.ones((1, 5)), np.zeros(3), 0, 7.68)
+    with pytest.raises(ValueError, match="maps.extent_m"):
+        gt.free_fraction_map(np.zeros((1, 3)), np.linspace(-1, 1, 5), np.ones((1, 5)), np.zeros(3), 8, -1.0)
