@@ -1,0 +1,65 @@
+"""Place Unit training: the paper's softmax-ratio triplet loss (eq. 3) on (anchor, positive, negative) views.
+
+Batches (data_modules/triplets.py): ``anchor``, ``positive``, ``negative`` (B,3,S,S) float in [-1, 1].
+Distance ``mse`` (paper: mean squared difference of the 128-D embeddings) or ``l1`` (authors).
+Metrics: ``stage/loss`` and ``stage/triplet_acc`` = fraction of triplets with D(a, p) < D(a, n).
+"""
+from __future__ import annotations
+
+import lightning as L
+import torch
+from torchmetrics import MeanMetric
+
+from esm_lit.models import build_place_net, pair_distance, triplet_loss
+from esm_lit.systems._optim import adam_with_schedule, check_choice
+
+
+class PlaceUnitSystem(L.LightningModule):
+    """Triplet training of a place net ("paper", "authors", "small") producing ``dim``-D embeddings."""
+
+    def __init__(self, place_net: str = "small", image_size: int = 64, dim: int = 128, distance: str = "mse",
+                 net_kwargs: dict | None = None, lr: float = 2e-3, betas: tuple[float, float] = (0.5, 0.999),
+                 schedule: str = "none", lr_step_size: int = 15000, lr_gamma: float = 0.1):
+        super().__init__()
+        self.save_hyperparameters()
+        check_choice(distance, ("mse", "l1"), "distance")
+        check_choice(schedule, ("none", "step"), "schedule")
+        try:
+            self.net = build_place_net(place_net, image_size=image_size, dim=dim, **(net_kwargs or {}))
+        except ValueError as e:
+            raise ValueError(f"place_net={place_net!r}: {e}") from None
+        self.train_acc, self.val_acc, self.test_acc = MeanMetric(), MeanMetric(), MeanMetric()
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        """frames (B,3,S,S) in [-1, 1] -> embeddings (B, dim)."""
+        return self.net(frames)
+
+    def _step(self, batch: dict, stage: str) -> torch.Tensor:
+        a, p, n = batch["anchor"], batch["positive"], batch["negative"]
+        B = a.shape[0]
+        emb = self.net(torch.cat([a, p, n]))  # one pass: the three streams share weights (and BN statistics)
+        ea, ep, en = emb[:B], emb[B:2 * B], emb[2 * B:]
+        loss = triplet_loss(ea, ep, en, self.hparams.distance)
+        d = self.hparams.distance
+        correct = (pair_distance(ea, ep, d) < pair_distance(ea, en, d)).float()
+        acc = getattr(self, f"{stage}_acc")
+        acc.update(correct.detach())
+        self.log(f"{stage}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True, batch_size=B)
+        self.log(f"{stage}/triplet_acc", acc, on_step=False, on_epoch=True, prog_bar=stage == "val", batch_size=B)
+        return loss
+
+    def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: dict, batch_idx: int) -> None:
+        self._step(batch, "val")
+
+    def test_step(self, batch: dict, batch_idx: int) -> None:
+        self._step(batch, "test")
+
+    def predict_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
+        return self.net(batch["frames"].flatten(0, 1) if batch["frames"].ndim == 5 else batch["frames"])
+
+    def configure_optimizers(self):
+        h = self.hparams
+        return adam_with_schedule(self.parameters(), h.lr, h.betas, h.schedule, h.lr_step_size, h.lr_gamma)

@@ -1,0 +1,55 @@
+"""PlaceUnitSystem: triplet training separates places it has seen; checkpoints load with weights_only."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from esm_lit.systems.pu import PlaceUnitSystem
+
+from ._batches import trainer
+
+
+class _Triplets(Dataset):
+    """Places = 6 random colour patterns; views = the pattern shifted by a few pixels plus noise."""
+
+    def __init__(self, n: int = 48, seed: int = 0, S: int = 32):
+        rng = np.random.default_rng(0)  # the same 6 places in every set; the views differ by seed
+        base = rng.uniform(-1, 1, size=(6, 3, 8, 8)).astype(np.float32)
+        self.places = torch.nn.functional.interpolate(torch.from_numpy(base), size=(S, S), mode="nearest")
+        self.rng, self.n = np.random.default_rng(seed + 1), n
+        self.items = [self._triplet() for _ in range(n)]
+
+    def _view(self, k):
+        dx, dy = self.rng.integers(-3, 4, 2)
+        v = torch.roll(self.places[k], shifts=(int(dx), int(dy)), dims=(1, 2))
+        return (v + 0.1 * torch.randn_like(v)).clamp(-1, 1)
+
+    def _triplet(self):
+        a, b = self.rng.choice(6, 2, replace=False)
+        return {"anchor": self._view(a), "positive": self._view(a), "negative": self._view(b)}
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, i):
+        return self.items[i]
+
+
+def test_triplet_training_raises_accuracy_and_checkpoint_loads(tmp_path):
+    torch.manual_seed(0)
+    sys = PlaceUnitSystem(place_net="small", image_size=32, dim=16, net_kwargs={"width": 8, "hidden": 32})
+    train = DataLoader(_Triplets(48, seed=0), batch_size=16)
+    val = DataLoader(_Triplets(32, seed=5), batch_size=32)
+    tr = trainer(tmp_path, max_epochs=15, limit_val_batches=1, num_sanity_val_steps=0)
+    before = trainer(tmp_path, inference_mode=False).validate(sys, val, verbose=False)[0]
+    tr.fit(sys, train, val)
+    after = tr.callback_metrics
+    assert float(after["val/triplet_acc"]) >= max(0.7, before["val/triplet_acc"] + 0.15)
+    assert float(after["val/loss"]) < before["val/loss"]
+    path = tmp_path / "pu.ckpt"
+    tr.save_checkpoint(path)
+    again = PlaceUnitSystem.load_from_checkpoint(path, weights_only=True)
+    x = torch.zeros(2, 3, 32, 32)
+    sys.eval(), again.eval()
+    assert torch.equal(sys(x), again(x))
