@@ -12,6 +12,10 @@ import sys
 #: name -> (module implementing ``main(argv)``, one-line description)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "generate": ("esm_lit.episodes.generate", "generate simulator episodes (Hydra config 'generate')"),
+    "fit": ("esm_lit.run.fit", "train an experiment: esm-lit fit experiment=NAME [key=value ...] [-m ...]"),
+    "validate": ("esm_lit.run.validate", "validate a checkpoint: esm-lit validate experiment=NAME ckpt_path=..."),
+    "test": ("esm_lit.run.test", "test a checkpoint: esm-lit test experiment=NAME ckpt_path=..."),
+    "predict": ("esm_lit.run.predict", "predict with a checkpoint: esm-lit predict experiment=NAME ckpt_path=..."),
     "bench": ("esm_lit.bench", "measure speed figures: esm-lit bench [sim ...] [--json PATH]"),
 }
 
