@@ -19,27 +19,26 @@ import numpy as np
 MAX_HITS_PER_CELL = 64
 
 
-@nb.njit(cache=True, fastmath=True, nogil=True)
-def _shade_store(rgb, b, r, w, c0, c1, c2, fog_a, fog_rgb):
-    """Fog-mix a colour in [0, 255] and store it as uint8."""
-    c0 = c0 * fog_a + fog_rgb[0] * (1.0 - fog_a)
-    c1 = c1 * fog_a + fog_rgb[1] * (1.0 - fog_a)
-    c2 = c2 * fog_a + fog_rgb[2] * (1.0 - fog_a)
-    rgb[b, r, w, 0] = np.uint8(min(255.0, c0 + 0.5))
-    rgb[b, r, w, 1] = np.uint8(min(255.0, c1 + 0.5))
-    rgb[b, r, w, 2] = np.uint8(min(255.0, c2 + 0.5))
+#: a multiple of every texture size, added before truncating texel coordinates so int() floors (and & wraps)
+BIG = float(1 << 30)
+
+
+@nb.njit(cache=True, fastmath=True, nogil=True, inline="always")
+def _u8(c):
+    """A colour value in [0, 255+] -> uint8, rounded."""
+    return np.uint8(min(255.0, c + 0.5))
 
 
 @nb.njit(cache=True, fastmath=True, nogil=True)
 def render_frames(b0, b1, poses, col_l, focal, cam_h, edges, enorm, elen, eheight, etex, edecal, eshade, etop,
-                  grid, cell_start, cell_edges, hmax, tex, floor_tex, ceil_tex, bg_kind, bg_z, bg_lv, bg_fog,
+                  grid, cell_start, cell_edges, hmax, tex, floor_tex, ceil_tex, bg_kind, bg_z, bg_lv, bg_add,
                   bg_rgb, fog_density, fog_rgb, rgb, depth, decal_px):
     """poses (B, 3); col_l (W,) left component per unit forward of each column ray; edges (E, 4) x0 y0 dx dy;
     enorm (E, 2) outward unit normals; elen, eheight (E,); etex (E,) texture slot; edecal (E,) decal slot or -1;
     eshade (E,) light factor; etop (E, 3) top colour; grid (5,) x0, y0, cell, nx, ny; cell_start (nx*ny+1,),
-    cell_edges: CSR grid of edge ids; tex (NT, NL, S, S, 3) uint8 mip stacks; floor_tex, ceil_tex (NL, S, S, 3);
+    cell_edges: CSR grid of edge ids; tex (NT, NL, S, S) uint32 mip stacks of packed RGB (r | g << 8 | b << 16); floor_tex, ceil_tex (NL, S, S);
     per background row (H,): bg_kind 0 floor / 1 ceiling / 2 sky, bg_z depth of the plane, bg_lv mip level,
-    bg_fog fog factor, bg_rgb (H, 3) light factor (floor/ceiling) or colour (sky).
+    bg_add (H, 3) fog colour term, bg_rgb (H, 3) light x fog factor (floor/ceiling) or colour (sky).
     Writes frames b0..b1-1 of rgb (B, H, W, 3) uint8, depth (B, H, W) float32, decal_px (B, W, ND) int32.
     """
     grid_x0 = grid[0]
@@ -69,6 +68,8 @@ def render_frames(b0, b1, poses, col_l, focal, cam_h, edges, enorm, elen, eheigh
         dx = c - s * dl
         dy = s + c * dl
         covered[:] = False
+        col = rgb[b, :, w]            # (H, 3) view of this column
+        dcol = depth[b, :, w]
         lim = H                       # rows < lim are above every box painted so far
         # --- ray vs grid bounds (slab test)
         gx1 = grid_x0 + grid_nx * grid_cell
@@ -162,44 +163,58 @@ def render_frames(b0, b1, poses, col_l, focal, cam_h, edges, enorm, elen, eheigh
                     if ra >= rb:
                         continue
                     fog_a = math.exp(-fog_density * z)
+                    f0 = fog_rgb[0] * (1.0 - fog_a)
+                    f1 = fog_rgb[1] * (1.0 - fog_a)
+                    f2 = fog_rgb[2] * (1.0 - fog_a)
                     zf = np.float32(z)
+                    for r in range(ra, rb):
+                        dcol[r] = zf
+                        covered[r] = True
                     front = dx * enorm[k, 0] + dy * enorm[k, 1] < 0.0
                     if not front:
-                        t0c = etop[k, 0]
-                        t1c = etop[k, 1]
-                        t2c = etop[k, 2]
+                        c0 = _u8(etop[k, 0] * fog_a + f0)
+                        c1 = _u8(etop[k, 1] * fog_a + f1)
+                        c2 = _u8(etop[k, 2] * fog_a + f2)
                         for r in range(ra, rb):
-                            _shade_store(rgb, b, r, w, t0c, t1c, t2c, fog_a, fog_rgb)
-                            depth[b, r, w] = zf
-                            covered[r] = True
+                            col[r, 0] = c0
+                            col[r, 1] = c1
+                            col[r, 2] = c2
                     else:
-                        slot = etex[k]
-                        sh = eshade[k]
                         dk = edecal[k]
+                        kf = eshade[k] * fog_a
                         # texels per pixel, stretched by the obliqueness of the face
-                        obl = abs(dx * enorm[k, 0] + dy * enorm[k, 1]) / math.sqrt(dx * dx + dy * dy)
+                        obl = max(abs(dx * enorm[k, 0] + dy * enorm[k, 1]) / math.sqrt(dx * dx + dy * dy), 0.1)
                         if dk >= 0:
                             u = min(int(hit_s[m] * S), S - 1)
-                            fp = z * S / (focal * max(min(elen[k], eheight[k]), 1e-3) * max(obl, 0.1))
+                            fp = z * S / (focal * max(min(elen[k], eheight[k]), 1e-3) * obl)
                         else:
-                            u = int(math.floor(hit_s[m] * elen[k] * S)) & mask
-                            fp = z * S / (focal * max(obl, 0.1))
+                            u = int(hit_s[m] * elen[k] * S) & mask
+                            fp = z * S / (focal * obl)
                         lv = 0
                         while fp >= 2.0 and lv < NL - 1:
                             fp *= 0.5
                             lv += 1
-                        for r in range(ra, rb):
-                            hgt = cam_h + (cy - (r + 0.5)) * z / focal
-                            if dk >= 0:
-                                v = min(max(int((eheight[k] - hgt) / eheight[k] * S), 0), S - 1)
-                            else:
-                                v = int(math.floor(-hgt * S)) & mask
-                            _shade_store(rgb, b, r, w, tex[slot, lv, v, u, 0] * sh, tex[slot, lv, v, u, 1] * sh,
-                                         tex[slot, lv, v, u, 2] * sh, fog_a, fog_rgb)
-                            depth[b, r, w] = zf
-                            covered[r] = True
+                        texcol = tex[etex[k], lv, :, u]          # (S,) packed texel column
+                        dh = z / focal                            # metres of wall per pixel row
+                        hgt = cam_h + (cy - (ra + 0.5)) * dh
                         if dk >= 0:
+                            vs = S / eheight[k]
+                            for r in range(ra, rb):
+                                v = min(max(int((eheight[k] - hgt) * vs), 0), S - 1)
+                                t = texcol[v]
+                                col[r, 0] = _u8((t & 255) * kf + f0)
+                                col[r, 1] = _u8(((t >> 8) & 255) * kf + f1)
+                                col[r, 2] = _u8(((t >> 16) & 255) * kf + f2)
+                                hgt -= dh
                             decal_px[b, w, dk] += rb - ra
+                        else:
+                            for r in range(ra, rb):
+                                v = int(BIG - hgt * S) & mask
+                                t = texcol[v]
+                                col[r, 0] = _u8((t & 255) * kf + f0)
+                                col[r, 1] = _u8(((t >> 8) & 255) * kf + f1)
+                                col[r, 2] = _u8(((t >> 16) & 255) * kf + f2)
+                                hgt -= dh
                     if ra < lim:
                         lim = ra
                 if lim <= 0:
@@ -225,30 +240,36 @@ def render_frames(b0, b1, poses, col_l, focal, cam_h, edges, enorm, elen, eheigh
                     if iy < 0 or iy >= grid_ny:
                         break
         # --- background: floor below the horizon, ceiling or sky above (per-row constants precomputed)
+        xs = x * S + BIG
+        ys = BIG - y * S
         for r in range(H):
             if covered[r]:
                 continue
-            depth[b, r, w] = inf
+            dcol[r] = inf
             kind = bg_kind[r]
             if kind == 2:
-                _shade_store(rgb, b, r, w, bg_rgb[r, 0], bg_rgb[r, 1], bg_rgb[r, 2], 1.0, fog_rgb)
+                col[r, 0] = _u8(bg_rgb[r, 0])
+                col[r, 1] = _u8(bg_rgb[r, 1])
+                col[r, 2] = _u8(bg_rgb[r, 2])
                 continue
-            z = bg_z[r]
+            zs = bg_z[r] * S
+            u = int(xs + zs * dx) & mask
+            v = int(ys - zs * dy) & mask
             lv = bg_lv[r]
-            u = int(math.floor((x + z * dx) * S)) & mask
-            v = int(math.floor(-(y + z * dy) * S)) & mask
-            if kind == 0:
-                _shade_store(rgb, b, r, w, floor_tex[lv, v, u, 0] * bg_rgb[r, 0], floor_tex[lv, v, u, 1] * bg_rgb[r, 1],
-                             floor_tex[lv, v, u, 2] * bg_rgb[r, 2], bg_fog[r], fog_rgb)
-            else:
-                _shade_store(rgb, b, r, w, ceil_tex[lv, v, u, 0] * bg_rgb[r, 0], ceil_tex[lv, v, u, 1] * bg_rgb[r, 1],
-                             ceil_tex[lv, v, u, 2] * bg_rgb[r, 2], bg_fog[r], fog_rgb)
+            t = floor_tex[lv, v, u] if kind == 0 else ceil_tex[lv, v, u]
+            t0 = t & 255
+            t1 = (t >> 8) & 255
+            t2 = (t >> 16) & 255
+            # bg_rgb holds light x fog, bg_add the fog colour term, for floor/ceiling rows
+            col[r, 0] = _u8(t0 * bg_rgb[r, 0] + bg_add[r, 0])
+            col[r, 1] = _u8(t1 * bg_rgb[r, 1] + bg_add[r, 1])
+            col[r, 2] = _u8(t2 * bg_rgb[r, 2] + bg_add[r, 2])
 
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
 def render_frames_parallel(poses, col_l, focal, cam_h, edges, enorm, elen, eheight, etex, edecal, eshade, etop,
                            grid, cell_start, cell_edges, hmax, tex, floor_tex, ceil_tex, bg_kind, bg_z, bg_lv,
-                           bg_fog, bg_rgb, fog_density, fog_rgb, rgb, depth, decal_px):
+                           bg_add, bg_rgb, fog_density, fog_rgb, rgb, depth, decal_px):
     """render_frames over all frames, frames split across numba threads (same arguments minus b0, b1)."""
     n_chunks = min(poses.shape[0], 4 * nb.get_num_threads())
     step = (poses.shape[0] + n_chunks - 1) // n_chunks
@@ -257,4 +278,4 @@ def render_frames_parallel(poses, col_l, focal, cam_h, edges, enorm, elen, eheig
         b1 = min(poses.shape[0], b0 + step)
         render_frames(b0, b1, poses, col_l, focal, cam_h, edges, enorm, elen, eheight, etex, edecal, eshade,
                       etop, grid, cell_start, cell_edges, hmax, tex, floor_tex, ceil_tex, bg_kind, bg_z, bg_lv,
-                      bg_fog, bg_rgb, fog_density, fog_rgb, rgb, depth, decal_px)
+                      bg_add, bg_rgb, fog_density, fog_rgb, rgb, depth, decal_px)

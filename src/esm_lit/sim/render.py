@@ -36,6 +36,12 @@ class Frames(NamedTuple):
     decal_pixels: np.ndarray
 
 
+def pack_rgb(img: np.ndarray) -> np.ndarray:
+    """(..., 3) uint8 -> (...) uint32 ``r | g << 8 | b << 16`` (one load per texel in the kernel)."""
+    img = img.astype(np.uint32)
+    return np.ascontiguousarray(img[..., 0] | (img[..., 1] << 8) | (img[..., 2] << 16))
+
+
 def _check(name: str, ok: bool, value, what: str) -> None:
     if not ok:
         raise ValueError(f"Renderer: {name} must be {what}, got {value!r}")
@@ -114,7 +120,7 @@ class Renderer:
         stacks = [mip_stack(make_texture(name), levels) for name in w.textures]
         self.decal_ids = np.unique(w.decal[w.decal >= 0]).astype(np.int32)
         stacks += [mip_stack(decal_texture(int(i)), levels) for i in self.decal_ids]
-        self._tex = np.ascontiguousarray(np.stack(stacks))
+        self._tex = pack_rgb(np.stack(stacks))
         box = self._ebox
         slot = w.texture[box].astype(np.int32)
         dslot = np.full(box.shape, -1, np.int32)
@@ -125,13 +131,13 @@ class Renderer:
         sun = np.asarray(lt.sun_dir, dtype=np.float64)
         sun = sun / max(float(np.linalg.norm(sun)), 1e-12)
         self._eshade = (lt.ambient + lt.sun_strength * np.maximum(0.0, self._enorm @ sun)).astype(np.float64)
-        mean_rgb = self._tex[:, 0].reshape(len(stacks), -1, 3).mean(axis=1)
+        mean_rgb = np.stack(stacks)[:, 0].reshape(len(stacks), -1, 3).mean(axis=1)
         self._etop = np.ascontiguousarray(mean_rgb[slot] * (lt.ambient + 0.8 * lt.sun_strength))
         flat = np.empty((TEXTURE_SIZE, TEXTURE_SIZE, 3), np.uint8)
         flat[:] = np.clip(np.asarray(lt.floor_rgb) * 255.0, 0, 255).astype(np.uint8)
         floor = make_texture(w.floor_texture) if w.floor_texture else flat
-        self._floor = np.ascontiguousarray(mip_stack(floor, levels))
-        self._ceil = np.ascontiguousarray(mip_stack(make_texture(w.ceiling_texture), levels))
+        self._floor = pack_rgb(mip_stack(floor, levels))
+        self._ceil = pack_rgb(mip_stack(make_texture(w.ceiling_texture), levels))
         # per background row: plane (0 floor, 1 ceiling, 2 sky), its depth, mip level, fog factor, light/colour
         yc = np.arange(self.height) + 0.5
         cy, cam, ceil_h = self.height / 2.0, self.camera_height, float(w.ceiling_height)
@@ -142,11 +148,12 @@ class Renderer:
         foot = z * TEXTURE_SIZE / self.focal * np.maximum(1.0, z / hd)    # texels per pixel (grazing footprint)
         self._bg_kind, self._bg_z = kind, z
         self._bg_lv = np.clip(np.floor(np.log2(np.maximum(foot, 1.0))), 0, levels - 1).astype(np.int64)
-        self._bg_fog = np.exp(-lt.fog_density * z)
+        fog = np.exp(-lt.fog_density * z)[:, None]
         light = np.where(kind == 0, lt.ambient + 0.5 * lt.sun_strength, lt.ambient + 0.15 * lt.sun_strength)
         rows = np.clip(yc / cy, 0.0, 1.0)                                   # 0 top .. 1 horizon
         sky = np.asarray(lt.ceiling_rgb) * 255.0 * (0.8 + 0.2 * rows)[:, None]
-        self._bg_rgb = np.ascontiguousarray(np.where(kind[:, None] == 2, sky, light[:, None]))
+        self._bg_rgb = np.ascontiguousarray(np.where(kind[:, None] == 2, sky, light[:, None] * fog))
+        self._bg_add = np.ascontiguousarray(np.asarray(lt.fog_rgb)[None, :] * 255.0 * (1.0 - fog))
         self._fog_rgb = np.asarray(lt.fog_rgb, dtype=np.float64) * 255.0
         self._fog = float(lt.fog_density)
 
@@ -170,7 +177,7 @@ class Renderer:
             args = (p, self._col_l, self.focal, self.camera_height, self._edges, self._enorm, self._elen,
                     self._eheight, self._etex, self._edecal, self._eshade, self._etop, self._grid, self._cell_start,
                     self._cell_edges, self._hmax, self._tex, self._floor, self._ceil, self._bg_kind, self._bg_z,
-                    self._bg_lv, self._bg_fog, self._bg_rgb, self._fog, self._fog_rgb, rgb, depth, counts)
+                    self._bg_lv, self._bg_add, self._bg_rgb, self._fog, self._fog_rgb, rgb, depth, counts)
             if self.parallel and b > 1:
                 raycast_kernel.render_frames_parallel(*args)
             else:
