@@ -11,6 +11,7 @@
 from .baselines_local import BiClassiMapper, ChanceMapper, biclassi_merge
 from .bvu import BVU, warp_roundtrip
 from .bvu_mapper import MAPPERS, AuthorsMapper, PaperMapper, build_mapper
+from .grid_memory import EgocentricMemory, ExpandableMemory, GridMemory, WorldMemory
 from .merge import MERGES, ClampMerge, GatedMerge, TanhMerge, build_merge
 from .pu import (PLACE_NETS, AuthorsPlaceNet, PaperPlaceNet, build_place_net, embedding_distance, pair_distance,
                  triplet_loss)
@@ -19,6 +20,7 @@ __all__ = [
     "BiClassiMapper", "ChanceMapper", "biclassi_merge",
     "BVU", "warp_roundtrip",
     "MAPPERS", "AuthorsMapper", "PaperMapper", "build_mapper",
+    "EgocentricMemory", "ExpandableMemory", "GridMemory", "WorldMemory",
     "MERGES", "ClampMerge", "GatedMerge", "TanhMerge", "build_merge",
     "PLACE_NETS", "AuthorsPlaceNet", "PaperPlaceNet", "build_place_net", "embedding_distance", "pair_distance",
     "triplet_loss",

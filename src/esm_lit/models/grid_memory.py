@@ -1,0 +1,328 @@
+"""The Grid Unit external memory (paper Sec. III-E, eq. 4 and 5): three implementations of one interface.
+
+Layout: ``channels`` = F memory channels, the first ``map_channels`` for maps (channel 0 = free belief), the next
+``emb_channels`` (default F - map_channels) for place embeddings, plus one internal *visit* channel (1 where an
+embedding was written). All windows are centred on the agent (egocentric, geometry.py conventions: forward up,
+left image-left, the agent at the corner shared by the central cells); window sizes must have the parity of the
+memory's (exactly centred). Memory cells are ``cell`` metres; local maps must be resampled to that cell first.
+
+* ``reset(batch=1)``; ``move(delta (B,3))`` relative poses (dx, dy, dtheta) metres / radians;
+* ``write_local(local (B,k,h,w), channel=0)``: eq. 5, M_t = (1 - R) M + R b with R the central h x w window;
+* ``read_local(h, w, channel=0, count=None) -> (B,count,h,w)``: eq. 4, the centred window (count = map_channels);
+* ``write_embedding(e (B,D))`` at the centre cell (H//2, W//2); ``read_embeddings(h, w) -> (B,D,h,w)`` the search
+  window (divided by the visit weight, so a blended cell is a weighted mean); ``read_visits(h, w) -> (B,h,w)``;
+* ``global_map(channel=0) -> (B,H,W)`` the egocentric view; ``world_map(channel=0)`` where the memory has one.
+
+EgocentricMemory is the paper's (the whole memory is resampled by every move; differentiable). WorldMemory and
+ExpandableMemory keep a world-frame grid and move the heads: reads sample only the window, writes splat only the
+window (bilinear values, nearest-cell mask), so stored content is never resampled again; they are not
+differentiable (values are detached on write) and loop over the batch.
+"""
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from .. import geometry as G
+
+
+def _delta_np(delta, batch: int) -> np.ndarray:
+    d = delta.detach().cpu().double().numpy() if isinstance(delta, torch.Tensor) else np.asarray(delta, np.float64)
+    d = d.reshape(-1, 3)
+    if d.shape[0] == 1 and batch > 1:
+        d = np.repeat(d, batch, axis=0)
+    if d.shape[0] != batch:
+        raise ValueError(f"delta must be (B,3) with B={batch}, got {d.shape}")
+    return d
+
+
+class GridMemory(ABC):
+    """Common interface and checks (see the module docstring)."""
+
+    def __init__(self, channels: int = 128, height: int = 500, width: int = 500, cell: float = 0.24,
+                 map_channels: int = 1, emb_channels: int | None = None, device=None,
+                 dtype: torch.dtype = torch.float32):
+        emb = channels - map_channels if emb_channels is None else emb_channels
+        if map_channels < 1 or emb < 0 or map_channels + emb != channels:
+            raise ValueError(f"map_channels={map_channels} + emb_channels={emb} must equal channels={channels}")
+        if height != width:
+            raise ValueError(f"height={height} != width={width}: only square memories are supported")
+        if cell <= 0:
+            raise ValueError(f"cell={cell} must be positive (metres)")
+        self.channels, self.map_channels, self.emb_channels = channels, map_channels, emb
+        self.height, self.width, self.cell = height, width, float(cell)
+        self.device, self.dtype = torch.device(device) if device else torch.device("cpu"), dtype
+        self.batch = 0
+        self.reset(1)
+
+    # -- implementation hooks -------------------------------------------------------------------------------
+    @abstractmethod
+    def reset(self, batch: int = 1) -> None: ...
+
+    @abstractmethod
+    def move(self, delta) -> None: ...
+
+    @abstractmethod
+    def _read_window(self, h: int, w: int, c0: int, c1: int) -> torch.Tensor: ...
+
+    @abstractmethod
+    def _write_window(self, values: torch.Tensor, c0: int) -> None: ...
+
+    @abstractmethod
+    def _write_cell(self, values: torch.Tensor, c0: int) -> None: ...
+
+    # -- public API -----------------------------------------------------------------------------------------
+    def _check_window(self, h: int, w: int) -> None:
+        if not (0 < h <= self.height and 0 < w <= self.width) or (self.height - h) % 2 or (self.width - w) % 2:
+            raise ValueError(f"window {h}x{w} must fit the {self.height}x{self.width} memory with the same parity")
+
+    def write_local(self, local: torch.Tensor, channel: int = 0) -> None:
+        """Eq. 5 on channels [channel, channel + k): local (B,k,h,w) or (B,h,w) replaces the centred window."""
+        x = local.unsqueeze(1) if local.ndim == 3 else local
+        if x.ndim != 4 or x.shape[0] != self.batch or channel < 0 or channel + x.shape[1] > self.map_channels:
+            raise ValueError(f"local must be (B={self.batch}, k, h, w) with channel + k <= map_channels="
+                             f"{self.map_channels}; got {tuple(local.shape)} at channel {channel}")
+        self._check_window(x.shape[-2], x.shape[-1])
+        self._write_window(x.to(self.device, self.dtype), channel)
+
+    def read_local(self, h: int, w: int, channel: int = 0, count: int | None = None) -> torch.Tensor:
+        """Eq. 4: the centred h x w window of channels [channel, channel + count) -> (B,count,h,w)."""
+        count = self.map_channels - channel if count is None else count
+        self._check_window(h, w)
+        return self._read_window(h, w, channel, channel + count)
+
+    def write_embedding(self, e: torch.Tensor) -> None:
+        """Store place embeddings e (B,D), D = emb_channels, at the centre cell (H//2, W//2); marks it visited."""
+        if e.shape != (self.batch, self.emb_channels):
+            raise ValueError(f"embedding must be (B={self.batch}, D={self.emb_channels}); got {tuple(e.shape)}")
+        vals = torch.cat([e.to(self.device, self.dtype), e.new_ones(self.batch, 1).to(self.device, self.dtype)], 1)
+        self._write_cell(vals, self.map_channels)
+
+    def read_embeddings(self, h: int, w: int, normalize: bool = True) -> torch.Tensor:
+        """The centred h x w search window of embeddings (B,D,h,w); cells never visited are 0."""
+        self._check_window(h, w)
+        x = self._read_window(h, w, self.map_channels, self.channels + 1)
+        emb, visit = x[:, :-1], x[:, -1:]
+        if not normalize:
+            return emb
+        return torch.where(visit > 1e-6, emb / visit.clamp_min(1e-6), torch.zeros_like(emb))
+
+    def read_visits(self, h: int, w: int) -> torch.Tensor:
+        """Visit weight of the centred h x w window (B,h,w): 1 where an embedding was written (blended in between)."""
+        self._check_window(h, w)
+        return self._read_window(h, w, self.channels, self.channels + 1)[:, 0]
+
+    def global_map(self, channel: int = 0) -> torch.Tensor:
+        """Egocentric view of the whole memory, channel ``channel``: (B,H,W)."""
+        return self._read_window(self.height, self.width, channel, channel + 1)[:, 0]
+
+    def world_map(self, channel: int = 0) -> torch.Tensor:
+        raise NotImplementedError(f"{type(self).__name__} keeps no world-frame map; use global_map()")
+
+    def _centre_slices(self, h: int, w: int) -> tuple[slice, slice]:
+        r0, c0 = (self.height - h) // 2, (self.width - w) // 2
+        return slice(r0, r0 + h), slice(c0, c0 + w)
+
+
+class EgocentricMemory(GridMemory):
+    """The paper's memory: a (B, F+1, H, W) tensor, agent at the centre; every ``move`` warps all of it with
+    ``geometry.warp_map`` (bilinear, zero padding: what leaves the memory is lost). ``memory`` is the tensor."""
+
+    def reset(self, batch: int = 1) -> None:
+        self.batch = batch
+        self.memory = torch.zeros(batch, self.channels + 1, self.height, self.width, device=self.device,
+                                  dtype=self.dtype)
+
+    def move(self, delta) -> None:
+        if isinstance(delta, torch.Tensor):
+            d = delta.reshape(-1, 3)
+        else:
+            d = torch.as_tensor(_delta_np(delta, self.batch))
+        self.memory = G.warp_map(self.memory, d, self.height * self.cell)
+
+    def _read_window(self, h, w, c0, c1):
+        rs, cs = self._centre_slices(h, w)
+        return self.memory[:, c0:c1, rs, cs]
+
+    def _assign(self, c0: int, rs, cs, values: torch.Tensor) -> None:
+        if torch.is_grad_enabled() and (values.requires_grad or self.memory.requires_grad):
+            self.memory = self.memory.clone()  # keep the autograd history intact
+        self.memory[:, c0:c0 + values.shape[1], rs, cs] = values
+
+    def _write_window(self, values, c0):
+        rs, cs = self._centre_slices(values.shape[-2], values.shape[-1])
+        self._assign(c0, rs, cs, values)
+
+    def _write_cell(self, values, c0):
+        r, c = self.height // 2, self.width // 2
+        self._assign(c0, slice(r, r + 1), slice(c, c + 1), values[:, :, None, None])
+
+
+class _WorldFrameMemory(GridMemory):
+    """World-frame storage addressed by grid (row, col) of cell ``cell`` with ``origin`` = world (x, y) of grid
+    (0, 0)'s top-left corner; the agent pose is integrated from the deltas. Default start pose (0, 0, pi/2) and
+    origin (-W cell/2, H cell/2): the grid then coincides with the egocentric memory of step 0. Pass the episode's
+    start pose and its global map's origin to make ``world_map`` line up with the ground-truth world map."""
+
+    def __init__(self, *args, start_pose=(0.0, 0.0, math.pi / 2), origin=None, **kw):
+        self.start_pose = np.asarray(start_pose, dtype=np.float64).reshape(3)
+        self._origin_arg = origin
+        super().__init__(*args, **kw)
+        self.origin = (np.asarray(origin, np.float64) if origin is not None else
+                       np.array([-self.width * self.cell / 2, self.height * self.cell / 2]))
+
+    # storage hooks: region of grid rows [r0, r1) x cols [c0, c1), channels [k0, k1), batch element b
+    @abstractmethod
+    def _get_region(self, b: int, r0: int, r1: int, c0: int, c1: int, k0: int, k1: int) -> torch.Tensor: ...
+
+    @abstractmethod
+    def _set_region(self, b: int, r0: int, c0: int, k0: int, values: torch.Tensor) -> None: ...
+
+    def _reset_pose(self, batch: int) -> None:
+        self.batch = batch
+        self.pose = np.repeat(self.start_pose[None], batch, axis=0)
+
+    def move(self, delta) -> None:
+        self.pose = G.compose(self.pose, _delta_np(delta, self.batch))
+
+    def _footprint(self, b: int, h: int, w: int, margin: int) -> tuple[int, int, int, int]:
+        """Grid bounding box (r0, r1, c0, c1) of the h x w window at pose b, widened by ``margin`` cells."""
+        fl = np.array([[h / 2, w / 2], [h / 2, -w / 2], [-h / 2, w / 2], [-h / 2, -w / 2]]) * self.cell
+        uv = G.world_to_grid(G.agent_to_world(self.pose[b], fl), self.origin, self.cell)
+        return (math.floor(uv[:, 0].min()) - margin, math.ceil(uv[:, 0].max()) + margin,
+                math.floor(uv[:, 1].min()) - margin, math.ceil(uv[:, 1].max()) + margin)
+
+    def _region_origin(self, r0: int, c0: int) -> np.ndarray:
+        return G.grid_to_world(np.array([r0, c0], dtype=np.float64), self.origin, self.cell)
+
+    def _read_window(self, h, w, c0, c1):
+        out = []
+        for b in range(self.batch):
+            r0, r1, q0, q1 = self._footprint(b, h, w, margin=1)
+            region = self._get_region(b, r0, r1, q0, q1, c0, c1)
+            theta = G.window_to_grid_matrix(self.pose[b], self._region_origin(r0, q0), self.cell,
+                                            (r1 - r0, q1 - q0), (h, w)).to(self.device, self.dtype)
+            grid = F.affine_grid(theta, [1, c1 - c0, h, w], align_corners=False)
+            out.append(F.grid_sample(region, grid, mode="bilinear", padding_mode="zeros", align_corners=False))
+        return torch.cat(out, 0)
+
+    def _write_window(self, values, c0):
+        h, w = values.shape[-2:]
+        values = values.detach()
+        for b in range(self.batch):
+            r0, r1, q0, q1 = self._footprint(b, h, w, margin=0)
+            theta = G.grid_to_window_matrix(self.pose[b], self._region_origin(r0, q0), self.cell,
+                                            (r1 - r0, q1 - q0), (h, w)).to(self.device, self.dtype)
+            grid = F.affine_grid(theta, [1, 1, r1 - r0, q1 - q0], align_corners=False)
+            mask = F.grid_sample(values.new_ones(1, 1, h, w), grid, mode="nearest", padding_mode="zeros",
+                                 align_corners=False)
+            vals = F.grid_sample(values[b:b + 1], grid, mode="bilinear", padding_mode="border", align_corners=False)
+            old = self._get_region(b, r0, r1, q0, q1, c0, c0 + values.shape[1])
+            self._set_region(b, r0, q0, c0, (1 - mask) * old + mask * vals)
+
+    def _write_cell(self, values, c0):
+        centre = G.map_to_agent(np.array([self.height // 2 + 0.5, self.width // 2 + 0.5]), self.height, self.cell)
+        values = values.detach()
+        for b in range(self.batch):
+            uv = G.world_to_grid(G.agent_to_world(self.pose[b], centre), self.origin, self.cell)
+            r, c = int(math.floor(uv[0])), int(math.floor(uv[1]))
+            self._set_region(b, r, c, c0, values[b:b + 1, :, None, None])
+
+
+class WorldMemory(_WorldFrameMemory):
+    """A fixed (B, F+1, H, W) world-frame grid (``grid``); what falls outside it is dropped (as the paper's)."""
+
+    def reset(self, batch: int = 1) -> None:
+        self._reset_pose(batch)
+        self.grid = torch.zeros(batch, self.channels + 1, self.height, self.width, device=self.device,
+                                dtype=self.dtype)
+
+    def _get_region(self, b, r0, r1, c0, c1, k0, k1):
+        out = self.grid.new_zeros(1, k1 - k0, r1 - r0, c1 - c0)
+        a0, a1, b0, b1 = max(r0, 0), min(r1, self.height), max(c0, 0), min(c1, self.width)
+        if a0 < a1 and b0 < b1:
+            out[:, :, a0 - r0:a1 - r0, b0 - c0:b1 - c0] = self.grid[b:b + 1, k0:k1, a0:a1, b0:b1]
+        return out
+
+    def _set_region(self, b, r0, c0, k0, values):
+        h, w = values.shape[-2:]
+        a0, a1, b0, b1 = max(r0, 0), min(r0 + h, self.height), max(c0, 0), min(c0 + w, self.width)
+        if a0 < a1 and b0 < b1:
+            self.grid[b:b + 1, k0:k0 + values.shape[1], a0:a1, b0:b1] = values[:, :, a0 - r0:a1 - r0, b0 - c0:b1 - c0]
+
+    def world_map(self, channel: int = 0) -> torch.Tensor:
+        """The world-frame grid (B,H,W): row 0 at ``origin``, rows south, columns east."""
+        return self.grid[:, channel]
+
+
+class ExpandableMemory(_WorldFrameMemory):
+    """World-frame tiles ``tiles[(ti, tj)] = (B, F+1, tile, tile)`` allocated on first write, so the map grows as
+    the agent explores. Grid (row, col) addressing is WorldMemory's (tile (0, 0) starts at ``origin``), rows and
+    columns may be negative; ``height`` x ``width`` is only the size of the egocentric ``global_map`` view."""
+
+    def __init__(self, *args, tile: int = 64, **kw):
+        if tile < 1:
+            raise ValueError(f"tile={tile} must be a positive number of cells")
+        self.tile = int(tile)
+        super().__init__(*args, **kw)
+
+    def reset(self, batch: int = 1) -> None:
+        self._reset_pose(batch)
+        self.tiles: dict[tuple[int, int], torch.Tensor] = {}
+
+    def _tiles_over(self, r0, r1, c0, c1):
+        T = self.tile
+        for ti in range(r0 // T, (r1 - 1) // T + 1):
+            for tj in range(c0 // T, (c1 - 1) // T + 1):
+                a0, a1 = max(r0, ti * T), min(r1, (ti + 1) * T)
+                b0, b1 = max(c0, tj * T), min(c1, (tj + 1) * T)
+                yield (ti, tj), a0, a1, b0, b1
+
+    def _get_region(self, b, r0, r1, c0, c1, k0, k1):
+        out = torch.zeros(1, k1 - k0, r1 - r0, c1 - c0, device=self.device, dtype=self.dtype)
+        T = self.tile
+        for key, a0, a1, b0, b1 in self._tiles_over(r0, r1, c0, c1):
+            t = self.tiles.get(key)
+            if t is not None:
+                out[:, :, a0 - r0:a1 - r0, b0 - c0:b1 - c0] = \
+                    t[b:b + 1, k0:k1, a0 - key[0] * T:a1 - key[0] * T, b0 - key[1] * T:b1 - key[1] * T]
+        return out
+
+    def _set_region(self, b, r0, c0, k0, values):
+        h, w = values.shape[-2:]
+        T = self.tile
+        for key, a0, a1, b0, b1 in self._tiles_over(r0, r0 + h, c0, c0 + w):
+            t = self.tiles.get(key)
+            if t is None:
+                t = self.tiles[key] = torch.zeros(self.batch, self.channels + 1, T, T, device=self.device,
+                                                  dtype=self.dtype)
+            t[b:b + 1, k0:k0 + values.shape[1], a0 - key[0] * T:a1 - key[0] * T, b0 - key[1] * T:b1 - key[1] * T] = \
+                values[:, :, a0 - r0:a1 - r0, b0 - c0:b1 - c0]
+
+    def bounds(self) -> tuple[int, int, int, int]:
+        """Grid (r0, r1, c0, c1) covered by the allocated tiles ((0, 0, 0, 0) when empty)."""
+        if not self.tiles:
+            return 0, 0, 0, 0
+        ti = [k[0] for k in self.tiles]
+        tj = [k[1] for k in self.tiles]
+        T = self.tile
+        return min(ti) * T, (max(ti) + 1) * T, min(tj) * T, (max(tj) + 1) * T
+
+    def world_map(self, channel: int = 0, rows: tuple[int, int] | None = None,
+                  cols: tuple[int, int] | None = None) -> torch.Tensor:
+        """World-frame map (B, r1-r0, c1-c0) of grid rows/cols [r0, r1) x [c0, c1) (default: ``bounds()``)."""
+        r0, r1, c0, c1 = self.bounds()
+        r0, r1 = rows if rows is not None else (r0, r1)
+        c0, c1 = cols if cols is not None else (c0, c1)
+        return torch.cat([self._get_region(b, r0, r1, c0, c1, channel, channel + 1) for b in range(self.batch)])[:, 0]
+
+    def memory_bytes(self) -> int:
+        """Bytes held by the allocated tiles."""
+        return sum(t.numel() * t.element_size() for t in self.tiles.values())
+
+
+__all__ = ["GridMemory", "EgocentricMemory", "WorldMemory", "ExpandableMemory"]
