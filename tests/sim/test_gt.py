@@ -130,3 +130,29 @@ def test_free_fraction_map_bad_input_names_key():
         gt.free_fraction_map(np.zeros((1, 3)), np.linspace(-1, 1, 5), np.ones((1, 5)), np.zeros(3), 0, 7.68)
     with pytest.raises(ValueError, match="maps.extent_m"):
         gt.free_fraction_map(np.zeros((1, 3)), np.linspace(-1, 1, 5), np.ones((1, 5)), np.zeros(3), 8, -1.0)
+
+
+def test_accumulated_map_contains_warped_previous_map():
+    """geometry.warp_map moves the accumulated map of t-1 into frame t, where it must lie inside the accumulated map
+    of t (computed over [t-k, t] so the step that left the window still counts): >= 95 % of its free mass."""
+    from esm_lit.sim.trajectory import Planner, TrajectorySpec
+    from sim_worlds import ring_corridor
+    import torch
+
+    world, k, T = ring_corridor(), 16, 140
+    poses, delta = Planner(world, TrajectorySpec()).plan(T, np.random.default_rng(0))
+    laser = Laser(world, LaserSpec())
+    r, hits = laser.scan(poses)
+    polys = gt.scan_polygons(poses, laser.angles, r, hits)
+    steps = np.arange(T)
+    acc = gt.egocentric_maps(polys, poses, gt.sliding_windows(T, k), steps, SIZE, EXTENT, SS)
+    ext = gt.egocentric_maps(polys, poses, gt.sliding_windows(T, k + 1), steps, SIZE, EXTENT, SS)
+    warped = geo.warp_map(torch.from_numpy(acc[:-1]), delta[1:], EXTENT).numpy()
+    inside = np.minimum(warped, ext[1:]).sum(axis=(1, 2)) / np.maximum(warped.sum(axis=(1, 2)), 1e-9)
+    assert inside.min() >= 0.95, inside.min()
+    # and the maps are really moving: without the warp containment is clearly worse on turning steps
+    raw = np.minimum(acc[:-1], ext[1:]).sum(axis=(1, 2)) / np.maximum(acc[:-1].sum(axis=(1, 2)), 1e-9)
+    assert raw.mean() < inside.mean()
+    # the current map (window 1) is inside the accumulated map, which only grows over a window's first k steps
+    cur = gt.egocentric_maps(polys, poses, gt.sliding_windows(T, 1), steps, SIZE, EXTENT, SS)
+    assert (cur <= acc + 1e-6).all()
