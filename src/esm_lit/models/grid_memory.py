@@ -102,14 +102,15 @@ class GridMemory(ABC):
         vals = torch.cat([e.to(self.device, self.dtype), e.new_ones(self.batch, 1).to(self.device, self.dtype)], 1)
         self._write_cell(vals, self.map_channels)
 
-    def read_embeddings(self, h: int, w: int, normalize: bool = True) -> torch.Tensor:
-        """The centred h x w search window of embeddings (B,D,h,w); cells never visited are 0."""
+    def read_embeddings(self, h: int, w: int, normalize: bool = True, min_visit: float = 1e-3) -> torch.Tensor:
+        """The centred h x w search window of embeddings (B,D,h,w), divided by the visit weight where it exceeds
+        ``min_visit`` (resampling round-off leaves ~1e-6 weights around visited cells); other cells are 0."""
         self._check_window(h, w)
         x = self._read_window(h, w, self.map_channels, self.channels + 1)
         emb, visit = x[:, :-1], x[:, -1:]
         if not normalize:
             return emb
-        return torch.where(visit > 1e-6, emb / visit.clamp_min(1e-6), torch.zeros_like(emb))
+        return torch.where(visit > min_visit, emb / visit.clamp_min(min_visit), torch.zeros_like(emb))
 
     def read_visits(self, h: int, w: int) -> torch.Tensor:
         """Visit weight of the centred h x w window (B,h,w): 1 where an embedding was written (blended in between)."""
