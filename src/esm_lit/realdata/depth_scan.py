@@ -73,11 +73,12 @@ def fill_narrow_gaps(r: np.ndarray, max_gap: int) -> np.ndarray:
 
 def maps_from_scans(poses: np.ndarray, angles: np.ndarray, ranges: np.ndarray, size: int, extent: float,
                     accum_window: int, window_starts: np.ndarray | None = None,
-                    supersample: int = 8) -> dict[str, np.ndarray]:
+                    supersample: int = 8, hits: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Episode GT maps of scans (K = T steps): local_map (T, N, N), accum_map (T, N, N) over the last
-    ``accum_window`` steps, and with ``window_starts`` window_accum (W, accum_window, N, N), all uint8 x255."""
+    ``accum_window`` steps, and with ``window_starts`` window_accum (W, accum_window, N, N), all uint8 x255.
+    hits: optional (T, R) surface ids of a simulated laser (exact chords, see ``gt.scan_polygons``)."""
     T = poses.shape[0]
-    polys = gt.scan_polygons(poses, angles, ranges)
+    polys = gt.scan_polygons(poses, angles, ranges, hits)
     t = np.arange(T)
     out = {"local_map": gt.egocentric_maps(polys, poses, np.stack([t, t + 1], 1), t, size, extent, supersample),
            "accum_map": gt.egocentric_maps(polys, poses, gt.sliding_windows(T, accum_window), t, size, extent,
