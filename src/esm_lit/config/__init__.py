@@ -1,1 +1,5 @@
-"""esm_lit.config."""
+"""esm_lit.config: config schemas (ConfigStore) and the location of the Hydra config folder."""
+from esm_lit.config.conf_dir import conf_dir, experiments
+from esm_lit.config.schema import SCHEMAS, RunConfig, register_schemas
+
+__all__ = ["conf_dir", "experiments", "SCHEMAS", "RunConfig", "register_schemas"]

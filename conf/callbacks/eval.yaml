@@ -1,0 +1,3 @@
+defaults:
+  - progress_bar
+  - _self_

@@ -1,0 +1,2 @@
+rng_state:
+  _target_: esm_lit.run.callbacks.RNGStateCallback

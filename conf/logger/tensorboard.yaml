@@ -1,0 +1,7 @@
+# `tensorboard --logdir logs/` shows every run.
+tensorboard:
+  _target_: lightning.pytorch.loggers.TensorBoardLogger
+  save_dir: ${paths.output_dir}
+  name: tensorboard
+  version: ""
+  default_hp_metric: false

@@ -1,0 +1,9 @@
+# Place Unit: three-stream CNN with shared weights, triplet loss of Eq. 3.
+defaults:
+  - pu_schema
+  - _self_
+net: paper
+image_size: ${data.image_size}
+embedding_dim: 128
+distance: mse
+lr: 2.0e-4

@@ -1,0 +1,186 @@
+"""Typed schemas of esm_lit's own config groups, stored in Hydra's ConfigStore (``register_schemas()``).
+
+A group file starts with ``defaults: [<schema name>, _self_]`` so Hydra validates it against the dataclass: a
+misspelt key (``data.windw=4``) or a wrong type (``seed=abc``) fails with the key's name before any work starts.
+Lightning's own groups (trainer, callbacks, logger) are passed through to Lightning unchecked here; Lightning
+checks them itself when they are instantiated.
+
+Model schemas mirror the systems' ``__init__`` keyword arguments (plain typed values only, so checkpoints load with
+``torch.load(weights_only=True)``); tests/run/test_schema.py checks every field exists on its target class.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+
+# --------------------------------------------------------------------------------------------------------- data
+@dataclass
+class EpisodeWindowDataConfig:
+    _target_: str = "data_modules.episode_windows.EpisodeWindowDataModule"
+    root: Optional[str] = MISSING    # dataset folder made by `esm-lit generate` (holds manifest.json)
+    window: int = 32                 # steps per sample T (1 = per-frame mode); T <= stored window_accum k
+    batch_size: int = 8              # windows per batch
+    num_workers: int = 0             # DataLoader worker processes
+    seed: int = 0                    # shuffling seed (order = f(seed, epoch))
+    egomotion: str = "measured"      # "measured" (delta_measured) or "true" (delta) fed to the model
+    image_size: int = 64             # side S of the frames fed to the model, pixels
+    train_split: Optional[str] = "train"
+    val_split: Optional[str] = "val"
+    test_split: Optional[str] = "test"
+    predict_split: Optional[str] = "test"
+
+
+@dataclass
+class TripletDataConfig:
+    _target_: str = "data_modules.triplets.TripletDataModule"
+    root: Optional[str] = MISSING
+    r_pos: float = 1.0               # positives within r_pos metres of the anchor (any heading)
+    r_neg: float = 3.0               # negatives beyond r_neg metres
+    batch_size: int = 32
+    digits_negative: bool = True     # in digit worlds a negative sees another decal than the anchor
+    hard_negatives: bool = False     # only negatives within r_neg + hard_band metres
+    hard_band: float = 2.0           # metres
+    min_time_gap: int = 5            # a same-episode positive is at least this many steps from the anchor
+    image_size: int = 64
+    num_workers: int = 0
+    seed: int = 0
+    train_split: Optional[str] = "train"
+    val_split: Optional[str] = "val"
+    test_split: Optional[str] = "test"
+    predict_split: Optional[str] = "test"
+
+
+@dataclass
+class LongEpisodeDataConfig:
+    _target_: str = "data_modules.long_episodes.LongEpisodeDataModule"
+    root: Optional[str] = MISSING
+    split: str = "test"              # split whose whole episodes are served (batch size 1)
+    image_size: int = 64
+    num_workers: int = 0
+    max_steps: Optional[int] = None  # cut episodes to their first max_steps steps (None = whole)
+    seed: int = 0
+    train_split: Optional[str] = None
+
+
+# -------------------------------------------------------------------------------------------------------- model
+@dataclass
+class _BVUConfig:
+    mapper: str = "small"            # paper | authors | small | biclassi
+    merge: str = "tanh"              # tanh (paper Eq. 2) | clamp (authors) | gated
+    lam: float = 0.5                 # lambda of Eq. 2
+    image_size: int = 64
+    map_size: int = 32               # N cells
+    map_extent: float = 7.68         # metres spanned by the local map
+    state_upsample: int = 1
+    mapper_kwargs: Optional[dict[str, Any]] = None
+    merge_kwargs: Optional[dict[str, Any]] = None
+    lr: float = 2e-3
+    betas: tuple[float, float] = (0.5, 0.999)
+    schedule: str = "none"           # none | step
+    lr_step_size: int = 15000
+    lr_gamma: float = 0.1
+
+
+@dataclass
+class BVUPerFrameConfig(_BVUConfig):
+    _target_: str = "esm_lit.systems.bvu.BVUPerFrameSystem"
+
+
+@dataclass
+class BVURecurrentConfig(_BVUConfig):
+    _target_: str = "esm_lit.systems.bvu.BVURecurrentSystem"
+    tbptt_k: Optional[int] = 8       # truncated-BPTT chunk length (None = full window)
+    grad_clip: float = 1.0
+    teacher_forcing: bool = False    # authors' m20 training: GT accumulated map as the previous state
+    init_from: Optional[str] = None  # checkpoint of a per-frame BVU to start from
+    init_prefix: str = "bvu.mapper."
+    bvu_init_target: str = "mapper"
+
+
+@dataclass
+class PlaceUnitConfig:
+    _target_: str = "esm_lit.systems.pu.PlaceUnitSystem"
+    net: str = "paper"               # place net name (models/pu.py PLACE_NETS)
+    image_size: int = 64
+    embedding_dim: int = 128         # h(I_t) dimension
+    distance: str = "mse"            # D of Eq. 3: mse (paper) | l1 (authors)
+    lr: float = 2e-4
+    betas: tuple[float, float] = (0.5, 0.999)
+
+
+@dataclass
+class CorrectorConfig:
+    _target_: str = "esm_lit.systems.corrector.CorrectorSystem"
+    lr: float = 1e-3
+    betas: tuple[float, float] = (0.5, 0.999)
+
+
+@dataclass
+class ESMNConfig:
+    _target_: str = "esm_lit.systems.esmn.ESMNSystem"
+    bvu_ckpt: Optional[str] = None        # pretrained BVU checkpoint
+    pu_ckpt: Optional[str] = None         # pretrained Place Unit checkpoint
+    corrector_ckpt: Optional[str] = None  # pretrained map corrector checkpoint
+    lam: float = 0.5
+    closeness_radius_m: float = 3.162     # loop-closure closeness mask radius (authors: sqrt(10) m)
+    recent_window: int = 80               # recent-visit exclusion window, steps
+    write_window: int = 32                # GU write window w = h, cells
+    alpha: float = 0.5                    # loop-closure threshold
+    lr: float = 2e-4
+    betas: tuple[float, float] = (0.5, 0.999)
+    tbptt_k: Optional[int] = 32
+
+
+# -------------------------------------------------------------------------------------------------------- paths
+@dataclass
+class PathsConfig:
+    root_dir: str = MISSING          # where data/ and logs/ live (default: the directory esm-lit is run from)
+    data_dir: str = MISSING          # datasets made by `esm-lit generate`
+    log_dir: str = MISSING           # run folders: <log_dir>/<experiment_name>/<run_name>
+    output_dir: str = MISSING        # this run's folder (Hydra's runtime.output_dir)
+
+
+# ----------------------------------------------------------------------------------------------------- top level
+@dataclass
+class RunConfig:
+    """Experiment-level keys of train.yaml / eval.yaml."""
+
+    task: str = "fit"                      # fit | validate | test | predict (set by the CLI subcommand)
+    experiment_name: str = "default"       # first level of the run folder
+    run_name: str = MISSING                # second level; a fixed name makes a run resumable
+    seed: int = 0                          # lightning.seed_everything(seed, workers=True)
+    ckpt_path: Optional[str] = None        # fit: null (auto-resume if the run folder has last.ckpt) | last | PATH
+    resume: bool = True                    # fit: continue from <run folder>/checkpoints/last.ckpt when present
+    test_after_fit: bool = False           # fit: also run trainer.test with the best checkpoint
+    optimized_metric: Optional[str] = None  # metric returned to sweepers, e.g. val/loss
+    optimized_mode: str = "min"            # min | max (best run in sweep tables)
+    float32_matmul_precision: Optional[str] = None  # highest | high | medium (GPU speed-up)
+    tags: list[str] = field(default_factory=list)
+    data: Any = MISSING
+    model: Any = MISSING
+    trainer: Any = MISSING
+    callbacks: Any = None
+    logger: Any = None
+    paths: PathsConfig = field(default_factory=PathsConfig)
+
+
+SCHEMAS: dict[str, dict[str, type]] = {
+    "data": {"episode_windows_schema": EpisodeWindowDataConfig, "triplets_schema": TripletDataConfig,
+             "long_episodes_schema": LongEpisodeDataConfig},
+    "model": {"bvu_per_frame_schema": BVUPerFrameConfig, "bvu_recurrent_schema": BVURecurrentConfig,
+              "pu_schema": PlaceUnitConfig, "corrector_schema": CorrectorConfig, "esmn_schema": ESMNConfig},
+    "paths": {"paths_schema": PathsConfig},
+}
+
+
+def register_schemas() -> None:
+    """Store every schema in Hydra's ConfigStore (idempotent)."""
+    cs = ConfigStore.instance()
+    cs.store(name="run_schema", node=RunConfig)
+    for group, nodes in SCHEMAS.items():
+        for name, node in nodes.items():
+            cs.store(group=group, name=name, node=node)

@@ -1,0 +1,64 @@
+"""``esm-lit fit``: train one experiment; ``run_fit(cfg)`` is the same in-process (``esm-lit reproduce`` chains it).
+
+Resume: with a fixed ``run_name`` the run folder is stable, so running the same command again continues from
+``<run folder>/checkpoints/last.ckpt`` (``resume=true``, the default) with the same W&B run id; ``ckpt_path=last``
+insists on it, ``ckpt_path=PATH`` resumes from a file. The RNG states and the position inside the epoch are in the
+checkpoint, so an interrupted run ends with the same weights as an uninterrupted one (CPU, deterministic ops).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import lightning as L
+import torch
+from lightning.pytorch.callbacks import ModelCheckpoint
+from omegaconf import DictConfig
+
+from esm_lit.run.callbacks import PeriodicLastCheckpoint
+from esm_lit.run.instantiate import callbacks_from, datamodule_from, loggers_from, model_from, trainer_from
+from esm_lit.run.logging_utils import log_hyperparameters
+from esm_lit.run.run_dir import last_checkpoint, resolve_fit_ckpt, run_dir, write_result
+
+
+def scalar_metrics(trainer: L.Trainer) -> dict[str, float]:
+    return {k: float(v) for k, v in trainer.callback_metrics.items() if torch.as_tensor(v).numel() == 1}
+
+
+def setup_run(cfg: DictConfig) -> None:
+    L.seed_everything(cfg.seed, workers=True)
+    if cfg.get("float32_matmul_precision"):
+        torch.set_float32_matmul_precision(cfg.float32_matmul_precision)
+
+
+def run_fit(cfg: DictConfig) -> dict[str, Any]:
+    """Train ``cfg`` (a composed train.yaml). Returns {"metrics", "best_ckpt", "last_ckpt", "run_dir",
+    "resumed_from"}; also written to ``<run folder>/result.json``. Config errors raise before any data is read."""
+    folder = run_dir(cfg)
+    ckpt = resolve_fit_ckpt(cfg, folder)
+    setup_run(cfg)
+    datamodule = datamodule_from(cfg)
+    model = model_from(cfg)
+    callbacks = callbacks_from(cfg)
+    loggers = loggers_from(cfg, folder)
+    trainer = trainer_from(cfg, callbacks, loggers)
+    log_hyperparameters(trainer, cfg, model)
+    trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt)
+    metrics = scalar_metrics(trainer)
+    best = next((c.best_model_path for c in trainer.checkpoint_callbacks
+                 if isinstance(c, ModelCheckpoint) and not isinstance(c, PeriodicLastCheckpoint)
+                 and c.best_model_path), "")
+    if cfg.get("test_after_fit"):
+        trainer.test(model, datamodule=datamodule, ckpt_path=best or None)
+        metrics.update(scalar_metrics(trainer))
+    last = last_checkpoint(folder)
+    result = {"task": "fit", "metrics": metrics, "best_ckpt": best or None,
+              "last_ckpt": str(last) if last.is_file() else None, "run_dir": str(folder), "resumed_from": ckpt,
+              "status": "ok"}
+    if trainer.is_global_zero:
+        write_result(folder, result)
+    return result
+
+
+def main(argv: list[str]) -> int:
+    from esm_lit.run.hydra_app import hydra_run
+    return hydra_run("fit", "train", run_fit, argv)

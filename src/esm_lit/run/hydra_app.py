@@ -1,0 +1,134 @@
+"""The Hydra wrapper behind ``esm-lit fit|validate|test|predict``: config folder, argv, help, DDP re-launch, sweeps.
+
+``hydra_run(subcommand, config_name, task, argv)`` runs ``hydra.main`` on the package's conf folder with ``argv``
+(so ``-m``, ``--cfg job``, run folders and overrides behave as in any Hydra app) and calls ``task(cfg)``.
+
+DDP: Lightning's ``ddp`` launcher re-executes ``sys.argv`` (plus ``hydra.run.dir=<run dir>``) once per extra
+local rank. Inside the job ``sys.argv`` is therefore set to ``esm-lit <subcommand> <this job's overrides>`` with the
+multirun flag, the sweep and the resolved ``run_name``/``ckpt_path`` pinned, and Hydra's ``run.dir`` to this job's
+folder, so every rank composes the same config in the same folder (also inside a ``-m`` sweep).
+
+Sweeps: inside a multirun, a job that raises is recorded (``result.json`` with status "failed") and returns NaN, so
+the sweep goes on; ``esm_lit.run.sweep_table`` writes the table at the end.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import traceback
+from typing import Any, Callable
+
+from omegaconf import DictConfig, OmegaConf
+
+#: overrides that must not reach the re-launched DDP ranks (they are replaced or would start a sweep there)
+_NOT_FOR_RANKS = ("hparams_search", "hydra.mode", "hydra/sweeper", "run_name", "ckpt_path", "resume", "task")
+
+
+def _help(subcommand: str, config_name: str) -> str:
+    from esm_lit.config import conf_dir, experiments
+    groups = {g.name: sorted(p.stem for p in g.glob("*.yaml")) for g in sorted(conf_dir().iterdir()) if g.is_dir()}
+    lines = [f"usage: esm-lit {subcommand} experiment=NAME [key=value ...] [-m key=a,b,c ...] [--cfg job]", "",
+             f"Hydra app on {conf_dir() / (config_name + '.yaml')}.", "", "experiments:"]
+    lines += [f"  {name}" for name in experiments()]
+    lines += ["", "config groups (group=option):"]
+    lines += [f"  {g:<15} {', '.join(opts)}" for g, opts in groups.items() if g not in ("experiment", "hydra")]
+    lines += ["", "main keys:",
+              "  run_name=NAME        run folder logs/<experiment_name>/NAME; the same name resumes from last.ckpt",
+              "  ckpt_path=last|best|PATH   resume (fit) or the checkpoint to evaluate",
+              "  seed=INT  data.root=PATH  data.batch_size=INT  model.lam=FLOAT  trainer.max_epochs=INT",
+              "  trainer=cpu|gpu|ddp|ddp_sim  logger=wandb|csv|tensorboard|many|none  debug=fdr|limit|overfit|profiler",
+              "  -m model.lam=0.25,0.5,0.75     a sweep; -m hparams_search=NAME  an Optuna search",
+              "", "Show the composed config: esm-lit " + subcommand + " experiment=NAME --cfg job",
+              "Hydra's own help: esm-lit " + subcommand + " --hydra-help"]
+    return "\n".join(lines)
+
+
+def _pin_argv_for_ranks(prog: str, subcommand: str, cfg: DictConfig, ckpt: str | None) -> list[str]:
+    """argv that Lightning's DDP launcher will re-execute for the other local ranks of this job."""
+    from hydra.core.hydra_config import HydraConfig
+    hc = HydraConfig.get()
+    keep = [o for o in hc.overrides.task if o.split("=", 1)[0].lstrip("+~") not in _NOT_FOR_RANKS]
+    pinned = [f"run_name={cfg.run_name}", "resume=false", f"ckpt_path={ckpt if ckpt else 'null'}"]
+    # Lightning appends hydra.run.dir=<HydraConfig.run.dir>; make that this job's folder (also in a sweep)
+    OmegaConf.set_readonly(hc, False)
+    hc.run.dir = hc.runtime.output_dir
+    OmegaConf.set_readonly(hc, True)
+    return [prog, subcommand, *keep, *pinned]
+
+
+def _job(subcommand: str, task: Callable[[DictConfig], dict[str, Any]], prog: str,
+         cfg: DictConfig) -> float | None:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    from esm_lit.run.run_dir import resolve_fit_ckpt, run_dir, write_result
+    hc = HydraConfig.get()
+    multirun = hc.mode == RunMode.MULTIRUN
+    os.environ.setdefault("WANDB_MODE", "offline")
+    try:
+        if "LOCAL_RANK" not in os.environ and "ESM_LIT_RANK_ARGV" not in os.environ:
+            ckpt = resolve_fit_ckpt(cfg, run_dir(cfg)) if subcommand == "fit" else cfg.get("ckpt_path")
+            sys.argv = _pin_argv_for_ranks(prog, subcommand, cfg, ckpt)
+        result = task(cfg)
+    except Exception as e:
+        if not multirun:
+            raise
+        traceback.print_exc()
+        write_result(run_dir(cfg), {"task": subcommand, "status": "failed", "error": f"{type(e).__name__}: {e}",
+                                    "metrics": {}})
+        return float("nan")
+    metric = cfg.get("optimized_metric")
+    if metric is None:
+        return None
+    value = result.get("metrics", {}).get(metric)
+    if value is None or not math.isfinite(value):
+        return float("nan")
+    return float(value)
+
+
+def hydra_run(subcommand: str, config_name: str, task: Callable[[DictConfig], dict[str, Any]],
+              argv: list[str]) -> int:
+    """Run ``task`` under ``hydra.main`` with the package's conf folder; returns the process exit code."""
+    import hydra
+
+    from esm_lit.config import conf_dir, register_schemas
+    if any(a in ("-h", "--help") for a in argv):
+        print(_help(subcommand, config_name))
+        return 0
+    register_schemas()
+    problem = _unknown_experiment(argv)
+    if problem:
+        print(f"esm-lit {subcommand}: {problem}", file=sys.stderr)
+        return 2
+    saved = list(sys.argv)
+    prog = saved[0]
+    if not any(a.startswith("task=") for a in argv):
+        argv = [f"task={subcommand}", *argv]
+
+    @hydra.main(config_path=str(conf_dir()), config_name=config_name, version_base="1.3")
+    def _main(cfg: DictConfig) -> float | None:
+        try:
+            return _job(subcommand, task, prog, cfg)
+        finally:
+            sys.argv = [prog, *argv]
+
+    sys.argv = [prog, *argv]
+    try:
+        _main()
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    finally:
+        sys.argv = saved
+    return 0
+
+
+def _unknown_experiment(argv: list[str]) -> str | None:
+    """A message naming an unknown ``experiment=`` value (clearer than Hydra's), or None."""
+    from esm_lit.config import experiments
+    for a in argv:
+        if a.startswith("experiment="):
+            unknown = [n for n in a.split("=", 1)[1].split(",") if n and n not in experiments()]
+            if unknown:
+                return f"unknown experiment {unknown[0]!r}; choose from {experiments()}"
+    return None

@@ -1,0 +1,78 @@
+"""Objects from the composed config: datamodule, model, callbacks, loggers and trainer.
+
+``checked_instantiate`` compares a node's keys with its ``_target_``'s ``__init__`` before building it, so a key the
+class does not take fails with its config path and the accepted names, before any data is read.
+"""
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+from hydra.utils import get_class, instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from esm_lit.run.run_dir import wandb_run_id
+
+
+def target_class(node: DictConfig, key: str) -> type:
+    target = node.get("_target_")
+    if not target:
+        raise ValueError(f"{key}._target_ is not set")
+    try:
+        return get_class(target)
+    except Exception as e:  # ImportError, AttributeError wrapped by hydra
+        raise ValueError(f"{key}._target_={target} cannot be imported: {e}") from None
+
+
+def check_kwargs(node: DictConfig, key: str) -> type:
+    """Raise ValueError naming ``key.<name>`` for a config key the target's __init__ does not accept."""
+    cls = target_class(node, key)
+    params = inspect.signature(cls.__init__).parameters
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return cls
+    accepted = [n for n in params if n != "self"]
+    unknown = [k for k in node if not str(k).startswith("_") and k not in accepted]
+    if unknown:
+        raise ValueError(f"{key}.{unknown[0]}: {cls.__module__}.{cls.__qualname__} takes no argument "
+                         f"{unknown[0]!r} (accepts {accepted})")
+    return cls
+
+
+def checked_instantiate(node: DictConfig, key: str) -> Any:
+    check_kwargs(node, key)
+    return instantiate(node, _convert_="all")
+
+
+def datamodule_from(cfg: DictConfig) -> L.LightningDataModule:
+    return checked_instantiate(cfg.data, "data")
+
+
+def model_from(cfg: DictConfig) -> L.LightningModule:
+    return checked_instantiate(cfg.model, "model")
+
+
+def callbacks_from(cfg: DictConfig) -> list[L.Callback]:
+    out = []
+    for name, node in (cfg.get("callbacks") or {}).items():
+        if node is not None and "_target_" in node:
+            out.append(checked_instantiate(node, f"callbacks.{name}"))
+    return out
+
+
+def loggers_from(cfg: DictConfig, folder: Path) -> list[Any]:
+    """Loggers of ``cfg.logger``; a WandbLogger gets the run folder's stored run id (resume = same W&B run)."""
+    out = []
+    for name, node in (cfg.get("logger") or {}).items():
+        if node is None or "_target_" not in node:
+            continue
+        if node._target_.endswith("WandbLogger"):
+            node = OmegaConf.merge(node, {"id": node.get("id") or wandb_run_id(folder)})
+        out.append(checked_instantiate(node, f"logger.{name}"))
+    return out
+
+
+def trainer_from(cfg: DictConfig, callbacks: list, loggers: list) -> L.Trainer:
+    check_kwargs(cfg.trainer, "trainer")
+    return instantiate(cfg.trainer, callbacks=callbacks, logger=loggers if loggers else False, _convert_="all")

@@ -1,0 +1,97 @@
+"""The run folder ``<log_dir>/<experiment_name>/<run_name>`` and what lives in it.
+
+::
+
+    <run folder>/checkpoints/last.ckpt   resume point (every N steps and every epoch)
+    <run folder>/checkpoints/best-*.ckpt best by ``optimized_metric``
+    <run folder>/wandb_id.txt            the W&B run id, reused on resume
+    <run folder>/result.json             what run_fit/run_test returned (metrics, checkpoints, status)
+    <run folder>/.hydra/                 the composed config and overrides
+"""
+from __future__ import annotations
+
+import json
+import os
+import uuid
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig
+
+LAST = "last.ckpt"
+
+
+def run_dir(cfg: DictConfig) -> Path:
+    """This run's folder: Hydra's output dir when Hydra runs the job, else <log_dir>/<experiment_name>/<run_name>."""
+    try:
+        out = cfg.paths.output_dir
+    except Exception:  # no HydraConfig (in-process call from Python): build it from the keys
+        out = None
+    if not out:
+        out = os.path.join(cfg.paths.log_dir, cfg.experiment_name, cfg.run_name)
+    path = Path(out).expanduser().resolve()
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def last_checkpoint(folder: Path) -> Path:
+    return folder / "checkpoints" / LAST
+
+
+def resolve_fit_ckpt(cfg: DictConfig, folder: Path) -> str | None:
+    """ckpt_path for trainer.fit: an explicit file, "last" (must exist), or null = last.ckpt if ``resume``."""
+    ckpt = cfg.get("ckpt_path")
+    last = last_checkpoint(folder)
+    if ckpt in (None, "", "null"):
+        return str(last) if cfg.get("resume", True) and last.is_file() else None
+    if ckpt == "last":
+        if not last.is_file():
+            raise FileNotFoundError(f"ckpt_path=last: {last} does not exist (run_name={cfg.run_name!r} has no "
+                                    f"checkpoint yet)")
+        return str(last)
+    return _existing(ckpt)
+
+
+def resolve_eval_ckpt(cfg: DictConfig, folder: Path) -> str | None:
+    """ckpt_path for validate/test/predict: a file, "last"/"best" of the run folder, or null (untrained model)."""
+    ckpt = cfg.get("ckpt_path")
+    if ckpt in (None, "", "null"):
+        return None
+    if ckpt == "last":
+        return _existing(str(last_checkpoint(folder)), "ckpt_path=last")
+    if ckpt == "best":
+        found = sorted((folder / "checkpoints").glob("best-*.ckpt"))
+        if not found:
+            raise FileNotFoundError(f"ckpt_path=best: no best-*.ckpt in {folder / 'checkpoints'}")
+        return str(found[-1])
+    return _existing(ckpt)
+
+
+def _existing(path: str, key: str = "ckpt_path") -> str:
+    p = Path(path).expanduser()
+    if not p.is_file():
+        raise FileNotFoundError(f"{key}: checkpoint {p} does not exist")
+    return str(p.resolve())
+
+
+def wandb_run_id(folder: Path) -> str:
+    """The W&B run id stored in ``<folder>/wandb_id.txt`` (created on first use), so resume continues the run."""
+    f = folder / "wandb_id.txt"
+    if f.is_file():
+        return f.read_text().strip()
+    rid = uuid.uuid4().hex[:12]
+    write_text_atomic(f, rid + "\n")
+    return rid
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_result(folder: Path, result: dict[str, Any]) -> Path:
+    """``<folder>/result.json`` (atomic)."""
+    path = folder / "result.json"
+    write_text_atomic(path, json.dumps(result, indent=1, sort_keys=True, default=str))
+    return path
