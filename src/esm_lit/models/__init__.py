@@ -9,8 +9,10 @@
 * corrector: MapCorrector (3D-CNN); baselines_global: LSTMDirect, CNN3DDirect
 """
 from .baselines_local import BiClassiMapper, ChanceMapper, biclassi_merge
+from .baselines_global import CNN3DDirect, LSTMDirect
 from .bvu import BVU, warp_roundtrip
 from .bvu_mapper import MAPPERS, AuthorsMapper, PaperMapper, build_mapper
+from .corrector import MapCorrector
 from .grid_memory import EgocentricMemory, ExpandableMemory, GridMemory, WorldMemory
 from .merge import MERGES, ClampMerge, GatedMerge, TanhMerge, build_merge
 from .pu import (PLACE_NETS, AuthorsPlaceNet, PaperPlaceNet, build_place_net, embedding_distance, pair_distance,
@@ -18,6 +20,7 @@ from .pu import (PLACE_NETS, AuthorsPlaceNet, PaperPlaceNet, build_place_net, em
 
 __all__ = [
     "BiClassiMapper", "ChanceMapper", "biclassi_merge",
+    "CNN3DDirect", "LSTMDirect", "MapCorrector",
     "BVU", "warp_roundtrip",
     "MAPPERS", "AuthorsMapper", "PaperMapper", "build_mapper",
     "EgocentricMemory", "ExpandableMemory", "GridMemory", "WorldMemory",
