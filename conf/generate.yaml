@@ -1,0 +1,12 @@
+# esm-lit generate [dataset=NAME] out_dir=PATH [workers=N] [key=value ...]
+# Schema: src/esm_lit/config/generate.py (GenerateConfig); presets: conf/dataset/*.yaml.
+defaults:
+  - generate_schema
+  - dataset: quick
+  - _self_
+
+out_dir: ???
+workers: 1
+batch_size: 256
+preview: true
+progress: true

@@ -1,0 +1,337 @@
+"""``esm-lit generate``: simulator episodes with exact laser ground truth, written in the episode format v1.
+
+    esm-lit generate dataset=quick out_dir=data/quick workers=2
+    esm-lit generate --help                       # the composed config, its keys and the dataset presets
+
+Per episode: a pre-planned trajectory (sim.trajectory) -> measured egomotion (sim.noise) -> camera frames and
+decal labels (sim.render, in batches of ``batch_size`` poses) -> laser scans (sim.laser) -> current, accumulated,
+fixed-start-window and world-frame free-space maps (sim.gt) and the layout occupancy (sim.occupancy).
+Re-running skips complete episodes generated with the same settings and rebuilds missing, broken or stale ones.
+Splits are by world (a world's episodes all go to its split); the manifest records worlds, seeds, settings.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import multiprocessing as mp
+import sys
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from esm_lit.episodes.format import FORMAT_VERSION, Episode, is_complete, read_meta, write_episode
+from esm_lit.episodes.manifest import write_manifest
+
+SPLITS = ("train", "val", "test")
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Worlds
+# ----------------------------------------------------------------------------------------------------------------
+@functools.lru_cache(maxsize=8)
+def get_world(name: str):
+    """The World called ``name``; ValueError naming ``dataset.worlds`` for an unknown one."""
+    from esm_lit.sim import presets
+    try:
+        return presets.get_world(name)
+    except (KeyError, ValueError) as e:
+        raise ValueError(f"dataset.worlds: unknown world {name!r} ({e})") from None
+
+
+def world_split(name: str, overrides: dict[str, str]) -> str:
+    from esm_lit.sim import presets
+    split = overrides.get(name) or presets.world_split(name)
+    if split not in SPLITS:
+        raise ValueError(f"dataset.splits: world {name!r} has split {split!r}; use one of {SPLITS}")
+    return split
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# One episode
+# ----------------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EpisodeJob:
+    episode_id: str
+    world: str
+    split: str
+    seed: int
+    steps: int
+    loop_closure: bool
+    folder: str
+
+
+def episode_seed(base: int, world: str, index: int) -> int:
+    """Seed of episode ``index`` of ``world``: stable across runs, machines and worker counts."""
+    return int(np.random.SeedSequence([base, zlib.crc32(world.encode()), index]).generate_state(1)[0])
+
+
+def settings_hash(d: Any) -> str:
+    """Hash of the dataset settings that shape an episode (an episode made with other settings is stale)."""
+    keep = {k: d[k] for k in ("sensor", "laser", "maps", "trajectory", "noise")}
+    return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
+
+
+class WorldTools:
+    """Per-world renderer, laser and planner, built once per process and world."""
+
+    def __init__(self, name: str, d: Any, loop_closure: bool) -> None:
+        from esm_lit.sim.laser import Laser, LaserSpec
+        from esm_lit.sim.render import Renderer
+        from esm_lit.sim.trajectory import Planner, TrajectorySpec
+        self.world = get_world(name)
+        s, la, tr = d["sensor"], d["laser"], d["trajectory"]
+        self.renderer = Renderer(self.world, width=s["image_size"][1], height=s["image_size"][0],
+                                 hfov_deg=s["hfov_deg"], camera_height=s["camera_height"])
+        self.laser = Laser(self.world, laser_spec(d))
+        tkw = dict(tr)
+        tkw["random_start"] = bool(tkw.get("random_start")) and not loop_closure
+        self.planner = Planner(self.world, TrajectorySpec(return_home=loop_closure, **tkw))
+
+
+def laser_spec(d: Any):
+    from esm_lit.sim.laser import LaserSpec
+    la = d["laser"]
+    fov = la["fov_deg"] if la["fov_deg"] is not None else d["sensor"]["hfov_deg"]
+    return LaserSpec(fov_deg=float(fov), n_rays=int(la["n_rays"]), max_range=float(la["max_range"]),
+                     height=float(la["height"]), full_circle=bool(la["full_circle"]))
+
+
+@functools.lru_cache(maxsize=4)
+def _tools(name: str, d_json: str, loop_closure: bool) -> WorldTools:
+    return WorldTools(name, json.loads(d_json), loop_closure)
+
+
+def make_episode(job: EpisodeJob, d: dict, batch_size: int = 256) -> Episode:
+    """Generate one episode (arrays + meta) from the plain-dict dataset settings ``d``."""
+    from esm_lit.config.generate import map_geometry
+    from esm_lit.sim import gt
+    from esm_lit.sim.noise import NoiseSpec, measure_egomotion, measured_poses
+    from esm_lit.sim.occupancy import grid_frame, occupancy_grid
+
+    tools = _tools(job.world, json.dumps(d, sort_keys=True), job.loop_closure)
+    world = tools.world
+    rng = np.random.default_rng(job.seed)
+    poses, delta = tools.planner.plan(job.steps, rng)
+    noise = NoiseSpec(**d["noise"])
+    delta_m = measure_egomotion(delta, rng, noise)
+    pose_m = measured_poses(delta_m, poses[0])
+    T = job.steps
+    H, W = d["sensor"]["image_size"]
+    frames = np.empty((T, H, W, 3), np.uint8)
+    depth = np.empty((T, H, W), np.float32)
+    label = np.empty(T, np.int16)
+    for a in range(0, T, batch_size):
+        f = tools.renderer.render_full(poses[a:a + batch_size])
+        frames[a:a + batch_size], depth[a:a + batch_size] = f.rgb, f.depth
+        label[a:a + batch_size] = f.decal
+    ranges, hits = tools.laser.scan(poses)
+    polys = gt.scan_polygons(poses, tools.laser.angles, ranges, hits)
+    m = d["maps"]
+    size, extent = map_geometry(_Obj(m))
+    ss, k = int(m["supersample"]), int(m["accum_window"])
+    steps = np.arange(T)
+    local = gt.egocentric_maps(polys, poses, gt.sliding_windows(T, 1), steps, size, extent, ss)
+    accum = gt.egocentric_maps(polys, poses, gt.sliding_windows(T, k), steps, size, extent, ss)
+    arrays = {"frames": frames, "pose": poses, "delta": delta, "delta_measured": delta_m, "pose_measured": pose_m,
+              "local_map": gt.to_uint8(local), "accum_map": gt.to_uint8(accum), "place_label": label}
+    if m["window_stride"] > 0 and T >= k:
+        starts = np.arange(0, T - k + 1, int(m["window_stride"]), dtype=np.int32)
+        win, tgt = gt.fixed_start_windows(starts, k)
+        wa = gt.egocentric_maps(polys, poses, win, tgt, size, extent, ss).reshape(len(starts), k, size, size)
+        arrays["window_starts"], arrays["window_accum"] = starts, gt.to_uint8(wa)
+    cell = float(m["global_cell_m"])
+    shape, origin = grid_frame(world, cell, float(m["global_margin_m"]))
+    arrays["global_free"] = gt.to_uint8(gt.world_free_map(polys, origin, shape, cell, int(m["global_supersample"])))
+    occ = occupancy_grid(world, cell, float(m["global_margin_m"]), laser_only=True, min_height=tools.laser.spec.height,
+                         supersample=int(m["global_supersample"]))
+    arrays["occupancy"] = occ.grid
+    if d["sensor"]["store_depth"]:
+        arrays["depth"] = depth.astype(np.float16)
+    if d["laser"]["store_ranges"]:
+        arrays["scan_ranges"] = ranges.astype(np.float32)
+    spec = tools.laser.spec
+    meta = {
+        "episode_id": job.episode_id, "split": job.split, "seed": job.seed,
+        "world": {"name": world.name, "kind": world.kind, "fingerprint": world.fingerprint(),
+                  "loop_closure": job.loop_closure},
+        "sensor": {"image_size": [H, W], "hfov_deg": d["sensor"]["hfov_deg"],
+                   "camera_height": d["sensor"]["camera_height"], "map_size": size, "map_extent_m": extent,
+                   "accum_window": k, "supersample": ss,
+                   "laser": {"fov_deg": spec.fov_deg, "n_rays": spec.n_rays, "max_range": spec.max_range,
+                             "height": spec.height, "full_circle": spec.full_circle,
+                             "angles_rad": [float(spec.angles[0]), float(spec.angles[-1])]}},
+        "global_map": {"origin": [float(origin[0]), float(origin[1])], "cell_m": cell},
+        "noise": dict(d["noise"]),
+        "source": {"generator": "esm_lit.episodes.generate", "settings_hash": settings_hash(d)},
+    }
+    return Episode(arrays, meta)
+
+
+class _Obj:
+    """Attribute view of a dict (map_geometry reads attributes)."""
+
+    def __init__(self, d: dict) -> None:
+        self.__dict__.update(d)
+
+
+def _worker_init() -> None:
+    import cv2
+    import numba
+    cv2.setNumThreads(0)
+    numba.set_num_threads(1)
+
+
+def _run_job(args: tuple[EpisodeJob, dict, int]) -> tuple[str, float]:
+    job, d, batch = args
+    t0 = time.perf_counter()
+    write_episode(make_episode(job, d, batch), job.folder)
+    return job.episode_id, time.perf_counter() - t0
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# The dataset
+# ----------------------------------------------------------------------------------------------------------------
+def plan_jobs(cfg: Any) -> tuple[list[EpisodeJob], dict[str, dict]]:
+    """All episodes of the dataset (in manifest order) and the manifest's world table. Resolves every world
+    (unknown names fail here, before any work)."""
+    d = cfg.dataset
+    root = Path(str(cfg.out_dir))
+    jobs: list[EpisodeJob] = []
+    worlds: dict[str, dict] = {}
+    overrides = dict(d.splits)
+    for name in overrides:
+        if name not in list(d.worlds) + list(d.loop_closure_worlds):
+            raise ValueError(f"dataset.splits: {name!r} is not in dataset.worlds or dataset.loop_closure_worlds")
+    for names, n_ep, steps, loop in ((d.worlds, d.episodes_per_world, d.steps, False),
+                                     (d.loop_closure_worlds, d.loop_closure_episodes, d.loop_closure_steps, True)):
+        for name in names:
+            if name in worlds:
+                raise ValueError(f"dataset.worlds: world {name!r} listed twice")
+            w = get_world(name)
+            split = world_split(name, overrides)
+            seeds = [episode_seed(d.seed, name, i) for i in range(n_ep)]
+            worlds[name] = {"split": split, "kind": w.kind, "fingerprint": w.fingerprint(), "loop_closure": loop,
+                            "episodes": n_ep, "steps": steps, "seeds": seeds}
+            for i, sd in enumerate(seeds):
+                eid = f"{name}-{i:03d}"
+                jobs.append(EpisodeJob(eid, name, split, sd, int(steps), loop, str(root / split / eid)))
+    return jobs, worlds
+
+
+def _is_current(folder: str, shash: str) -> bool:
+    if not is_complete(folder):
+        return False
+    try:
+        return read_meta(folder).get("source", {}).get("settings_hash") == shash
+    except Exception:
+        return False
+
+
+def generate(cfg: Any) -> dict[str, Any]:
+    """Run a composed, checked GenerateConfig. Returns {"generated": n, "skipped": n, "manifest": path, ...}."""
+    from omegaconf import OmegaConf
+    from tqdm import tqdm
+
+    from esm_lit.config.generate import check_config, map_geometry
+    check_config(cfg)
+    jobs, worlds = plan_jobs(cfg)
+    d = OmegaConf.to_container(cfg.dataset, resolve=True)
+    shash = settings_hash(d)
+    todo = [j for j in jobs if not _is_current(j.folder, shash)]
+    t0 = time.perf_counter()
+    args = [(j, d, int(cfg.batch_size)) for j in todo]
+    bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="episodes", unit="ep",
+               disable=not cfg.progress, file=sys.stderr)
+    if cfg.workers > 1 and len(todo) > 1:
+        ctx = mp.get_context("spawn")
+        with ctx.Pool(min(cfg.workers, len(todo)), initializer=_worker_init) as pool:
+            for _ in pool.imap_unordered(_run_job, args):
+                bar.update(1)
+    else:
+        for a in args:
+            _run_job(a)
+            bar.update(1)
+    bar.close()
+    elapsed = time.perf_counter() - t0
+    splits = {s: [j.episode_id for j in jobs if j.split == s] for s in SPLITS}
+    splits = {s: ids for s, ids in splits.items() if ids}
+    size, extent = map_geometry(cfg.dataset.maps)
+    manifest = {
+        "dataset": d["name"], "created_by": "esm-lit generate", "worlds": worlds, "splits": splits,
+        "seed": d["seed"], "settings_hash": shash, "settings": d,
+        "sensor": {"image_size": list(d["sensor"]["image_size"]), "hfov_deg": d["sensor"]["hfov_deg"],
+                   "map_size": size, "map_extent_m": extent, "accum_window": d["maps"]["accum_window"]},
+        "n_episodes": len(jobs), "n_steps": int(sum(j.steps for j in jobs)), "episode_format": FORMAT_VERSION,
+    }
+    path = write_manifest(cfg.out_dir, manifest)
+    previews = []
+    if cfg.preview:
+        from esm_lit.episodes.preview import write_split_previews
+        previews = write_split_previews(cfg.out_dir)
+    return {"generated": len(todo), "skipped": len(jobs) - len(todo), "manifest": str(path),
+            "seconds": elapsed, "previews": [str(p) for p in previews]}
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# CLI
+# ----------------------------------------------------------------------------------------------------------------
+def compose_config(overrides: list[str]):
+    """Compose conf/generate.yaml with Hydra overrides (schema-checked). ValueError naming the bad key/preset."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from esm_lit.config.conf_dir import conf_dir
+    from esm_lit.config.generate import register_generate_schema
+    register_generate_schema()
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+            return compose(config_name="generate", overrides=list(overrides))
+    except (HydraException, OmegaConfBaseException) as e:
+        msg = str(e).strip().splitlines()
+        if "dataset" in str(e) and "Could not find" in str(e):
+            raise ValueError(f"dataset: unknown preset ({msg[0]}); choose one of {dataset_presets()}") from None
+        raise ValueError(f"bad generate config: {' '.join(msg[:3])}") from None
+    finally:
+        GlobalHydra.instance().clear()
+
+
+def dataset_presets() -> list[str]:
+    from esm_lit.config.conf_dir import conf_dir
+    return sorted(p.stem for p in (conf_dir() / "dataset").glob("*.yaml"))
+
+
+def _help(overrides: list[str]) -> str:
+    from omegaconf import OmegaConf
+    try:
+        cfg = compose_config([o for o in overrides if o not in ("-h", "--help")] or [])
+        text = OmegaConf.to_yaml(cfg)
+    except ValueError as e:
+        text = f"(could not compose: {e})\n"
+    return (f"{__doc__}\nDataset presets (dataset=NAME): {', '.join(dataset_presets())}\n"
+            f"Keys are documented in src/esm_lit/config/generate.py; the composed config:\n\n{text}")
+
+
+def main(argv: list[str]) -> int:
+    argv = list(argv)
+    if any(a in ("-h", "--help") for a in argv):
+        print(_help(argv))
+        return 0
+    try:
+        cfg = compose_config(argv)
+        out = generate(cfg)
+    except ValueError as e:
+        print(f"esm-lit generate: {e}", file=sys.stderr)
+        return 2
+    print(f"esm-lit generate: {out['generated']} episodes generated, {out['skipped']} already complete "
+          f"({out['seconds']:.1f} s); manifest {out['manifest']}")
+    for p in out["previews"]:
+        print(f"preview: {p}")
+    return 0
