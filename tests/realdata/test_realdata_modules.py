@@ -31,20 +31,31 @@ def _fit_one_step(dm, map_extent):
     return trainer
 
 
-def test_authors_config_fits(authors_dir, tmp_path):
+def _authors_dm(authors_dir, tmp_path):
     cfg = _cfg("authors", tmp_path, root=str(authors_dir), worlds={"train": [2]}, stored_image_size=[24, 32],
                image_size=32, batch_size=1)
-    dm = instantiate(cfg, _convert_="all")
-    trainer = _fit_one_step(dm, 15.36)
+    return instantiate(cfg, _convert_="all")
+
+
+@pytest.mark.slow
+def test_authors_config_fits(authors_dir, tmp_path):
+    trainer = _fit_one_step(_authors_dm(authors_dir, tmp_path), 15.36)
     assert trainer.state.finished
+
+
+def test_authors_config_serves_windows(authors_dir, tmp_path):
+    dm = _authors_dm(authors_dir, tmp_path)
+    dm.setup("fit")
     assert (tmp_path / "data" / "authors_episodes" / "train" / "world2" / "meta.json").exists()
+    assert dm.val_dataloader() == []
     b = next(iter(dm.train_dataloader()))
     assert tuple(b["frames"].shape) == (1, 32, 3, 32, 32) and tuple(b["accum_map"].shape) == (1, 32, 32, 32)
     # accum_map targets are the authors' map_global window (converted), delta ours
     np.testing.assert_allclose(b["delta"][0, 2].numpy(), [0.0, -0.1, 0.0], atol=1e-6)
 
 
-def test_twod3ds_config_fits(tmp_path):
+@pytest.fixture
+def twod3ds_dm(tmp_path):
     from esm_lit.realdata.export_twod3ds import export_sim_trajectory
     from esm_lit.sim.world import World
     w = World("room", segments=[[-4, -3, 4, -3], [4, -3, 4, 3], [4, 3, -4, 3], [-4, 3, -4, -3]], thickness=0.2,
@@ -56,9 +67,16 @@ def test_twod3ds_config_fits(tmp_path):
     cfg = _cfg("twod3ds", tmp_path, root=str(tmp_path / "src"),
                areas={"train": ["area_1"], "test": ["area_5a"]}, stored_image_size=[24, 32], image_size=32,
                batch_size=1)
-    dm = instantiate(cfg, _convert_="all")
-    trainer = _fit_one_step(dm, 7.68)
-    assert trainer.state.finished
+    return instantiate(cfg, _convert_="all")
+
+
+@pytest.mark.slow
+def test_twod3ds_config_fits(twod3ds_dm):
+    assert _fit_one_step(twod3ds_dm, 7.68).state.finished
+
+
+def test_twod3ds_config_serves_windows(twod3ds_dm):
+    dm = twod3ds_dm
     dm.setup("test")
     assert len(dm.dataset("test")) == 1  # one 32-step window (starts 0) in the 36-frame test trajectory
 
