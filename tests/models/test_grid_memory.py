@@ -7,16 +7,8 @@ import pytest
 import torch
 
 from esm_lit import geometry as G
+from esm_lit.bench.models import memory_vs_truth
 from esm_lit.models.grid_memory import EgocentricMemory, ExpandableMemory, WorldMemory
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Small grid_sample/affine_grid calls are far faster on one thread on a shared 2-core machine."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def test_eq4_eq5_on_a_hand_made_memory():
@@ -78,42 +70,10 @@ def test_egocentric_and_world_agree_for_continuous_moves():
     assert diff.mean() < 0.02 and diff.max() < 0.6  # measured 0.004 / 0.44: bilinear vs nearest-mask edges
 
 
-def _world_fn(xy):
-    """Analytic free-space pattern (an independent oracle): 1 free, 0 not, features about 1-3 m."""
-    return ((np.sin(1.1 * xy[..., 0] + 0.4) + np.cos(0.8 * xy[..., 1] - 0.3)) > 0.3).astype(np.float32)
-
-
-def _bounded_walk(rng, steps, radius=2.0):
-    pose, out = np.array([0.0, 0.0, np.pi / 2]), []
-    for _ in range(steps):
-        turn = rng.uniform(-0.17, 0.17)
-        if np.hypot(pose[0], pose[1]) > radius:  # steer back toward the start
-            turn = np.clip(G.wrap_angle(np.arctan2(-pose[1], -pose[0]) - pose[2]), -0.17, 0.17)
-        d = np.array([rng.uniform(0.03, 0.1), rng.uniform(-0.02, 0.02), turn])
-        pose = G.compose(pose, d)
-        out.append(d)
-    return np.array(out)
-
-
 def test_world_memory_stays_closer_to_ground_truth_over_1000_steps():
-    H, cell, n = 64, 0.25, 16
-    kw = dict(channels=2, height=H, width=H, cell=cell, map_channels=2)
-    ego, world = EgocentricMemory(**kw), WorldMemory(**kw)
-    deltas = _bounded_walk(np.random.default_rng(0), 1000)
-    poses = G.integrate(deltas, start=(0.0, 0.0, np.pi / 2))
-    window = G.cell_centres_agent(n, cell)
-    for t in range(len(deltas)):
-        gt = torch.as_tensor(_world_fn(G.agent_to_world(poses[t], window)))
-        local = torch.stack([gt, torch.ones_like(gt)])[None]  # channel 1 = coverage
-        for m in (ego, world):
-            m.move(deltas[t:t + 1])
-            m.write_local(local)
-    truth = torch.as_tensor(_world_fn(G.agent_to_world(poses[-1], G.cell_centres_agent(H, cell))))
-    seen = (ego.global_map(1)[0] > 0.99) & (world.global_map(1)[0] > 0.99)
-    assert seen.sum() > 300
-    mse = {name: ((m.global_map(0)[0] - truth)[seen] ** 2).mean().item() for name, m in
-           (("ego", ego), ("world", world))}
-    assert mse["world"] < 0.85 * mse["ego"]  # measured 0.0107 vs 0.0151 (bench: models.memory_*)
+    mse = memory_vs_truth(1000)  # analytic world_fn as the oracle
+    assert mse["seen_cells"] > 300
+    assert mse["world"] < 0.85 * mse["ego"]  # measured 0.0107 vs 0.0151 (bench: models.memory_1000steps_*)
 
 
 def test_expandable_equals_world_inside_and_keeps_going_outside():

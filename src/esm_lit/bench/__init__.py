@@ -18,6 +18,7 @@ SECTIONS: dict[str, str] = {
     "sim": "esm_lit.bench.sim",
     "train": "esm_lit.bench.train",
     "inference": "esm_lit.bench.inference",
+    "models": "esm_lit.bench.models",
 }
 
 

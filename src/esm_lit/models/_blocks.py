@@ -57,3 +57,11 @@ def check_frames(frames: torch.Tensor, image_size: int, who: str) -> None:
 def n_params(module: nn.Module) -> int:
     """Number of learnable parameters (BN gamma/beta included, running stats excluded)."""
     return sum(p.numel() for p in module.parameters())
+
+
+def build_from(registry: dict, name: str, what: str, kw: dict):
+    """Instantiate ``registry[name] = (cls, defaults)`` with ``kw`` over the defaults; ValueError listing names."""
+    if name not in registry:
+        raise ValueError(f"unknown {what} {name!r}; choose one of {sorted(registry)}")
+    cls, defaults = registry[name]
+    return cls(**{**defaults, **kw})

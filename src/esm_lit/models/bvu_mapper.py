@@ -13,7 +13,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ._blocks import check_frames, deconv_up, encoder_2d, halvings
+from ._blocks import build_from, check_frames, deconv_up, encoder_2d, halvings
 
 
 def _split(out: torch.Tensor, confidence: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -111,10 +111,7 @@ MAPPERS: dict[str, tuple[type[nn.Module], dict]] = {
 
 def build_mapper(name: str, **kw) -> nn.Module:
     """Build a mapper by name ("paper", "authors", "small"); ``kw`` override the constructor defaults."""
-    if name not in MAPPERS:
-        raise ValueError(f"unknown mapper {name!r}; choose one of {sorted(MAPPERS)}")
-    cls, defaults = MAPPERS[name]
-    return cls(**{**defaults, **kw})
+    return build_from(MAPPERS, name, "mapper", kw)
 
 
 __all__ = ["PaperMapper", "AuthorsMapper", "MAPPERS", "build_mapper"]

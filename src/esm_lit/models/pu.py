@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ._blocks import check_frames, encoder_2d, halvings
+from ._blocks import build_from, check_frames, encoder_2d, halvings
 
 DISTANCES = ("mse", "l1")
 
@@ -73,10 +73,7 @@ PLACE_NETS: dict[str, tuple[type[nn.Module], dict]] = {
 
 def build_place_net(name: str, **kw) -> nn.Module:
     """Build a place net by name ("paper", "authors", "small"); ``kw`` override the constructor defaults."""
-    if name not in PLACE_NETS:
-        raise ValueError(f"unknown place net {name!r}; choose one of {sorted(PLACE_NETS)}")
-    cls, defaults = PLACE_NETS[name]
-    return cls(**{**defaults, **kw})
+    return build_from(PLACE_NETS, name, "place net", kw)
 
 
 def _check_distance(distance: str) -> None:
