@@ -7,9 +7,8 @@ SDF (sim/sdf.py) -- and derive its laser ground truth: the simulator counterpart
     write_episode(ep, "data/sdf/train/world2")
 
 Poses: record rows are body poses; the agent pose is (x, y, yaw + pi) (the camera looks along body -x, see
-realdata/authors.py). The camera defaults follow the authors' URDF (1.58 m high, 2.4 rad horizontal FOV is
-outside the renderer's range, so 150 degrees is the default), the laser their Hokuyo (0.88 m high) restricted to
-the camera's field of view.
+realdata/authors.py). The camera defaults follow the authors' URDF (1.58 m high, 2.4 rad = 137.5 deg horizontal
+FOV), the laser their Hokuyo (0.88 m high), restricted to the camera's field of view.
 """
 from __future__ import annotations
 
@@ -20,7 +19,7 @@ import numpy as np
 
 from esm_lit import geometry
 from esm_lit.episodes.format import Episode
-from esm_lit.realdata.authors import body_to_agent_pose
+from esm_lit.realdata.authors import AUTHORS_HFOV_DEG, body_to_agent_pose
 from esm_lit.realdata.depth_scan import maps_from_scans
 from esm_lit.realdata.io import SourceDataError
 from esm_lit.realdata.matfiles import load_pose_table
@@ -28,7 +27,7 @@ from esm_lit.realdata.matfiles import load_pose_table
 
 def episode_from_record(world, record_path: str | os.PathLike, *, episode_id: str, split: str,
                         frames: tuple[int, int] | None = None, width: int = 64, height: int = 64,
-                        hfov_deg: float = 150.0, camera_height: float = 1.58, laser_height: float = 0.88,
+                        hfov_deg: float = AUTHORS_HFOV_DEG, camera_height: float = 1.58, laser_height: float = 0.88,
                         n_rays: int = 181, max_range: float = 30.0, map_size: int = 32, map_extent_m: float = 15.36,
                         accum_window: int = 32, window_stride: int = 10, supersample: int = 8) -> Episode:
     """An Episode of the record's poses rendered in ``world`` with exact laser GT (sim/laser.py + sim/gt.py).
