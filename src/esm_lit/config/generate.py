@@ -10,7 +10,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, List, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
@@ -72,11 +72,18 @@ class NoiseConfig:
 
 
 @dataclass
+class SplitOverrides:
+    train: List[str] = field(default_factory=list)   # worlds forced into train (else sim.presets.world_split)
+    val: List[str] = field(default_factory=list)
+    test: List[str] = field(default_factory=list)
+
+
+@dataclass
 class DatasetConfig:
     name: str = "quick"                    # preset name, recorded in the manifest
     worlds: List[str] = field(default_factory=list)               # world names (sim.presets.get_world)
     loop_closure_worlds: List[str] = field(default_factory=list)  # routes that end back at the start
-    splits: Dict[str, str] = field(default_factory=dict)          # world -> split override (default world_split)
+    splits: SplitOverrides = field(default_factory=lambda: SplitOverrides())  # overrides of world_split
     episodes_per_world: int = 2            # episodes per world in ``worlds``
     loop_closure_episodes: int = 1         # episodes per loop-closure world
     steps: int = 256                       # steps per episode (0.25 s each)

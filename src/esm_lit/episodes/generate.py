@@ -15,6 +15,7 @@ import functools
 import hashlib
 import json
 import multiprocessing as mp
+import re
 import sys
 import time
 import zlib
@@ -45,10 +46,7 @@ def get_world(name: str):
 
 def world_split(name: str, overrides: dict[str, str]) -> str:
     from esm_lit.sim import presets
-    split = overrides.get(name) or presets.world_split(name)
-    if split not in SPLITS:
-        raise ValueError(f"dataset.splits: world {name!r} has split {split!r}; use one of {SPLITS}")
-    return split
+    return overrides.get(name) or presets.world_split(name)
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -203,7 +201,12 @@ def plan_jobs(cfg: Any) -> tuple[list[EpisodeJob], dict[str, dict]]:
     root = Path(str(cfg.out_dir))
     jobs: list[EpisodeJob] = []
     worlds: dict[str, dict] = {}
-    overrides = dict(d.splits)
+    overrides: dict[str, str] = {}
+    for split in SPLITS:
+        for name in d.splits[split]:
+            if name in overrides:
+                raise ValueError(f"dataset.splits: world {name!r} is in two splits ({overrides[name]}, {split})")
+            overrides[name] = split
     for name in overrides:
         if name not in list(d.worlds) + list(d.loop_closure_worlds):
             raise ValueError(f"dataset.splits: {name!r} is not in dataset.worlds or dataset.loop_closure_worlds")
@@ -218,9 +221,14 @@ def plan_jobs(cfg: Any) -> tuple[list[EpisodeJob], dict[str, dict]]:
             worlds[name] = {"split": split, "kind": w.kind, "fingerprint": w.fingerprint(), "loop_closure": loop,
                             "episodes": n_ep, "steps": steps, "seeds": seeds}
             for i, sd in enumerate(seeds):
-                eid = f"{name}-{i:03d}"
+                eid = f"{_safe(name)}-{i:03d}"
                 jobs.append(EpisodeJob(eid, name, split, sd, int(steps), loop, str(root / split / eid)))
     return jobs, worlds
+
+
+def _safe(name: str) -> str:
+    """A world name as a folder-name fragment (seeded names hold ':', ',' and '=')."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_")
 
 
 def _is_current(folder: str, shash: str) -> bool:
