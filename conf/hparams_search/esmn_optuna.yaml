@@ -1,5 +1,5 @@
 # @package _global_
-# Optuna (TPE) over lambda, the loop-closure masks (closeness radius, recent-visit window) and the GU write window.
+# Optuna (TPE) over lambda and the loop-closure masks (closeness radius, recent-visit window) [+ GU write window].
 # esm-lit fit experiment=finetune_esmn -m hparams_search=esmn_optuna run_name=esmn_search
 defaults:
   - override /hydra/sweeper: optuna
@@ -20,6 +20,7 @@ hydra:
       n_startup_trials: 10
     params:
       model.lam: interval(0.05, 0.95)
-      model.closeness_radius_m: interval(1.0, 6.0)
+      model.radius_m: interval(1.0, 6.0)
       model.recent_window: range(20, 200, step=20)
-      model.write_window: choice(16, 24, 32, 48)
+      # GU write window: ESMNSystem has no write-window argument yet; enable when it lands:
+      # model.write_window: choice(16, 24, 32, 48)

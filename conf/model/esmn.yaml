@@ -2,11 +2,13 @@
 defaults:
   - esmn_schema
   - _self_
+mapper: paper
+place_net: paper
+lam: 0.5
+image_size: ${data.image_size}
 bvu_ckpt: null
 pu_ckpt: null
 corrector_ckpt: null
-lam: 0.5
-closeness_radius_m: 3.162
+radius_m: 3.1622776601683795
 recent_window: 80
-write_window: 32
-alpha: 0.5
+alpha: 0.9

@@ -2,8 +2,8 @@
 defaults:
   - pu_schema
   - _self_
-net: paper
+place_net: paper
 image_size: ${data.image_size}
-embedding_dim: 128
+dim: 128
 distance: mse
 lr: 2.0e-4

@@ -22,5 +22,5 @@ def tiny_overrides(root, log_dir, *extra):
     return [f"hydra.searchpath=[file://{HERE / 'conf'}]", "model=tiny", "logger=csv", "trainer=cpu",
             f"data.root={root}", "data.window=8", "data.batch_size=2", "data.image_size=8",
             f"paths.log_dir={log_dir}", "trainer.max_epochs=2", "trainer.num_sanity_val_steps=0",
-            "trainer.enable_progress_bar=false", "trainer.enable_model_summary=false",
+            "+trainer.enable_progress_bar=false", "+trainer.enable_model_summary=false",
             "callbacks.last_checkpoint.every_n_train_steps=2", "~callbacks.progress_bar", *extra]

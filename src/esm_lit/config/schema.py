@@ -102,14 +102,22 @@ class BVURecurrentConfig(_BVUConfig):
 
 
 @dataclass
-class PlaceUnitConfig:
-    _target_: str = "esm_lit.systems.pu.PlaceUnitSystem"
-    net: str = "paper"               # place net name (models/pu.py PLACE_NETS)
-    image_size: int = 64
-    embedding_dim: int = 128         # h(I_t) dimension
-    distance: str = "mse"            # D of Eq. 3: mse (paper) | l1 (authors)
-    lr: float = 2e-4
+class _OptimConfig:
+    lr: float = 2e-3
     betas: tuple[float, float] = (0.5, 0.999)
+    schedule: str = "none"           # none | step (lr x lr_gamma every lr_step_size steps)
+    lr_step_size: int = 15000
+    lr_gamma: float = 0.1
+
+
+@dataclass
+class PlaceUnitConfig(_OptimConfig):
+    _target_: str = "esm_lit.systems.pu.PlaceUnitSystem"
+    place_net: str = "small"         # place net name (models/pu.py PLACE_NETS: paper | authors | small)
+    image_size: int = 64
+    dim: int = 128                   # h(I_t) dimension
+    distance: str = "mse"            # D of Eq. 3: mse (paper) | l1 (authors)
+    net_kwargs: Optional[dict[str, Any]] = None
 
 
 @dataclass
@@ -120,19 +128,44 @@ class CorrectorConfig:
 
 
 @dataclass
-class ESMNConfig:
+class ESMNConfig(_OptimConfig):
     _target_: str = "esm_lit.systems.esmn.ESMNSystem"
-    bvu_ckpt: Optional[str] = None        # pretrained BVU checkpoint
-    pu_ckpt: Optional[str] = None         # pretrained Place Unit checkpoint
-    corrector_ckpt: Optional[str] = None  # pretrained map corrector checkpoint
-    lam: float = 0.5
-    closeness_radius_m: float = 3.162     # loop-closure closeness mask radius (authors: sqrt(10) m)
+    mapper: str = "small"
+    merge: str = "tanh"
+    lam: float = 0.5                      # lambda of Eq. 2
+    image_size: int = 64
+    map_size: int = 32
+    map_extent: float = 7.68
+    state_upsample: int = 1
+    mapper_kwargs: Optional[dict[str, Any]] = None
+    merge_kwargs: Optional[dict[str, Any]] = None
+    place_net: str = "small"
+    pu_dim: int = 128
+    pu_kwargs: Optional[dict[str, Any]] = None
+    distance: str = "mse"
+    memory: str = "world"                 # GU memory kind
+    memory_size: int = 500                # H = W of the GU memory, cells
+    store_embeddings: bool = True
+    loop_closure: bool = True
+    radius_m: float = 3.1622776601683795  # loop-closure closeness mask radius (authors: sqrt(10) m)
     recent_window: int = 80               # recent-visit exclusion window, steps
-    write_window: int = 32                # GU write window w = h, cells
-    alpha: float = 0.5                    # loop-closure threshold
-    lr: float = 2e-4
-    betas: tuple[float, float] = (0.5, 0.999)
-    tbptt_k: Optional[int] = 32
+    alpha: float = 0.9                    # loop-closure threshold
+    corrector: str = "none"
+    corrector_kwargs: Optional[dict[str, Any]] = None
+    history: int = 4
+    history_every: int = 16
+    bvu_ckpt: Optional[str] = None        # pretrained BVU checkpoint
+    bvu_prefix: str = "bvu."
+    pu_ckpt: Optional[str] = None         # pretrained Place Unit checkpoint
+    pu_prefix: str = "net."
+    corrector_ckpt: Optional[str] = None  # pretrained map corrector checkpoint
+    corrector_prefix: str = "corrector."
+    freeze_bvu: bool = False
+    freeze_pu: bool = True
+    freeze_corrector: bool = True
+    egomotion: str = "measured"
+    tbptt_k: int = 32
+    grad_clip: float = 1.0
 
 
 # -------------------------------------------------------------------------------------------------------- paths
