@@ -1,0 +1,85 @@
+"""ESMNStream: the composite ESMN one step at a time, for robots and notebooks (no Lightning needed).
+
+    stream = ESMNStream.from_checkpoint("esmn.ckpt")   # or ESMNStream({"bvu": ..., "place_net": ...}, settings)
+    stream.reset()
+    out = stream.step(frame_uint8_HxWx3, (dx, dy, dtheta))    # egomotion of this step in the frame of the last one
+    out["local"]  # (N, N) float32 local free-space belief, egocentric (geometry.py: forward up, left image-left)
+    out["global"] # (H, W) float32 global map in the current egocentric frame (the GU memory's map channel)
+    out["loop_closure"]  # LoopClosureMatch(step, match, score) or None
+
+Frames are uint8 RGB (any size: resized with cv2.INTER_AREA) or float tensors (3,S,S) in [-1, 1]. The first step's
+egomotion is normally (0, 0, 0). ``global_every=k`` returns the global map only every k-th step (it costs a full
+read of the memory), None otherwise.
+"""
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from esm_lit.systems.esmn_core import ESMN_DEFAULTS, PARTS_PREFIXES, build_core, build_parts
+from esm_lit.systems.preprocess import frames_to_network
+
+
+class ESMNStream:
+    """Streaming ESMN over existing sub-networks (eval mode, no gradients).
+
+    modules: {"bvu": BVU, "place_net": net or None, "corrector": MapCorrector or None}; settings: ESMN_DEFAULTS keys
+    (must describe the same BVU/memory geometry as the modules).
+    """
+
+    def __init__(self, modules: dict[str, nn.Module | None], settings: dict[str, Any] | None = None,
+                 device: str | torch.device = "cpu", global_every: int = 1):
+        settings = dict(settings or {})
+        unknown = set(settings) - set(ESMN_DEFAULTS)
+        if unknown:
+            raise ValueError(f"ESMNStream: unknown settings {sorted(unknown)}; known: {sorted(ESMN_DEFAULTS)}")
+        if "bvu" not in modules:
+            raise ValueError("ESMNStream: modules must hold at least 'bvu' (and optionally 'place_net', 'corrector')")
+        self.settings = {**ESMN_DEFAULTS, **settings}
+        self.device = torch.device(device)
+        self.parts = {"bvu": modules["bvu"], "place_net": modules.get("place_net"),
+                      "corrector": modules.get("corrector")}
+        for m in self.parts.values():
+            if m is not None:
+                m.to(self.device).eval()
+        self.core = build_core(self.parts, self.settings, device=self.device)
+        self.image_size = int(self.settings["image_size"])
+        self.global_every = global_every
+        self.reset()
+
+    @classmethod
+    def from_checkpoint(cls, path: str | os.PathLike, device: str = "cpu", **overrides: Any) -> "ESMNStream":
+        """Build from an ESMNSystem checkpoint (read with ``weights_only=True``); ``overrides`` change settings
+        that hold no weights (memory kind and size, alpha, radius_m, recent_window, ...)."""
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        if "hyper_parameters" not in ckpt or "state_dict" not in ckpt:
+            raise ValueError(f"{path}: not a Lightning checkpoint of ESMNSystem (no hyper_parameters/state_dict)")
+        h = {k: v for k, v in ckpt["hyper_parameters"].items() if k in ESMN_DEFAULTS}
+        h.update(overrides)
+        parts = build_parts(h)
+        sd = ckpt["state_dict"]
+        for name, prefix in PARTS_PREFIXES.items():
+            if parts[name] is None:
+                continue
+            sub = {k[len(prefix):]: v for k, v in sd.items() if k.startswith(prefix)}
+            parts[name].load_state_dict(sub, strict=True)
+        return cls(parts, h, device=device)
+
+    def reset(self, start_pose=(0.0, 0.0, 0.0)) -> None:
+        """Start a new episode (empty maps, no stored places)."""
+        self.core.reset(start_pose)
+
+    @torch.inference_mode()
+    def step(self, frame: np.ndarray | torch.Tensor, egomotion) -> dict[str, Any]:
+        """frame: uint8 (H,W,3) RGB or float (3,S,S) in [-1, 1]; egomotion (dx, dy, dtheta) metres / radians."""
+        x = frames_to_network(frame, self.image_size).to(self.device).reshape(1, 3, self.image_size, self.image_size)
+        d = torch.as_tensor(np.asarray(egomotion, dtype=np.float32).reshape(1, 3), device=self.device)
+        out = self.core.step(x, d)
+        want_global = self.global_every and (self.core.t - 1) % self.global_every == 0
+        return {"local": out["local"][0],
+                "global": self.core.global_map()[0] if want_global else None,
+                "loop_closure": out["match"], "pose": out["pose"]}

@@ -1,0 +1,192 @@
+"""The ESMN step loop in plain torch: HDU -> BVU -> GU -> PU -> loop closure -> correction (paper Fig. 1, 2).
+
+Shared by ``ESMNSystem`` (training / evaluation) and ``ESMNStream`` (inference without Lightning), so both give
+the same maps. One episode at a time (batch 1: loop closure compares the steps of one episode).
+
+Per step t, with frame I_t (1,3,S,S) in [-1, 1] and measured egomotion A_t = delta (1,3):
+
+1. HDU: the measured pose p_t = p_{t-1} o A_t (dead reckoning from the start pose);
+2. BVU: (state_t, m_t) = bvu.step(state_{t-1}, I_t, A_t), m_t (1,N,N) the local belief;
+3. GU: memory.move(A_t); memory.write_local(m_t) (eq. 5); memory.write_embedding(h(I_t)) when it keeps embeddings;
+4. PU: h(I_t) = place_net(I_t) (1,D);
+5. loop closure: the detector compares h(I_t) with the stored h(I_a) of earlier steps a near p_t (closeness mask on
+   the measured positions) and older than the recent-visit window; a match has score >= alpha;
+6. correction (optional): on a match, ``corrector(anchor m_t, recalled m_a, history of global maps)`` returns a
+   corrected global map that replaces the memory's map channel.
+"""
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from esm_lit.geometry import compose
+from esm_lit.models import BVU
+from esm_lit.models.corrector import MapCorrector
+from esm_lit.models.grid_memory import EgocentricMemory, ExpandableMemory, WorldMemory
+from esm_lit.models.pu import pair_distance
+from esm_lit.systems.loop_closure import LoopClosureDetector, LoopClosureMatch
+
+MEMORIES = {"egocentric": EgocentricMemory, "world": WorldMemory, "expandable": ExpandableMemory}
+
+
+def build_memory(kind: str, size: int, cell: float, emb_dim: int, store_embeddings: bool, device=None,
+                 start_pose=(0.0, 0.0, 0.0), origin=None):
+    """A GridMemory: ``kind`` in MEMORIES, ``size`` x ``size`` cells of ``cell`` metres, 1 map channel plus
+    ``emb_dim`` embedding channels when ``store_embeddings``. World-frame kinds start at ``start_pose``."""
+    if kind not in MEMORIES:
+        raise ValueError(f"memory={kind!r}: choose one of {sorted(MEMORIES)}")
+    emb = emb_dim if store_embeddings else 0
+    kw: dict[str, Any] = dict(channels=1 + emb, height=size, width=size, cell=cell, map_channels=1,
+                              emb_channels=emb, device=device)
+    if kind != "egocentric":
+        kw.update(start_pose=start_pose, origin=origin)
+    return MEMORIES[kind](**kw)
+
+
+class ESMNCore:
+    """One ESMN episode runner around existing sub-networks (no parameters of its own).
+
+    bvu: the BVU; place_net: (B,3,S,S) -> (B,D) or None (no loop closure); memory: a GridMemory (its cell must equal
+    the local map cell ``bvu.map_extent / bvu.map_size``); detector: a LoopClosureDetector (similarity ignored:
+    embeddings are compared with ``1 / (1 + D)``, D = ``distance``); corrector: None or a module
+    ``(anchor (1,N,N), recalled (1,N,N), history (1,K,H,W)) -> (1,H,W)``; history: K global maps kept for it.
+    """
+
+    def __init__(self, bvu: BVU, place_net: nn.Module | None, memory, detector: LoopClosureDetector | None,
+                 corrector: nn.Module | None = None, distance: str = "mse", history: int = 4,
+                 history_every: int = 16, store_embeddings: bool = True):
+        cell = bvu.map_extent / bvu.map_size
+        if abs(memory.cell - cell) > 1e-9:
+            raise ValueError(f"memory cell {memory.cell} m differs from the local map cell {cell} m "
+                             f"(map_extent / map_size); set memory_cell to {cell}")
+        self.bvu, self.place_net, self.memory, self.detector, self.corrector = bvu, place_net, memory, detector, \
+            corrector
+        self.distance, self.history, self.history_every = distance, int(history), int(history_every)
+        self.store_embeddings = store_embeddings and memory.emb_channels > 0
+        if detector is not None:
+            detector.similarity = self.similarity
+        self.reset()
+
+    def similarity(self, query: torch.Tensor, memory: torch.Tensor) -> torch.Tensor:
+        """(D,), (M,D) -> (M,) in (0, 1]: 1 / (1 + D(query, memory))."""
+        return 1.0 / (1.0 + pair_distance(memory, query.reshape(1, -1).expand_as(memory), self.distance))
+
+    def reset(self, start_pose=(0.0, 0.0, 0.0), world_origin=None) -> None:
+        """Start a new episode at ``start_pose`` (world frame, for the measured poses). ``world_origin`` (x0, y0):
+        anchor a world-frame memory's grid there (with the start pose), so its ``world_map`` lines up with a GT
+        world map of that origin and the memory cell."""
+        dev = next(self.bvu.parameters(), torch.zeros(())).device
+        self.state = self.bvu.init_state(1, device=dev)
+        if world_origin is not None and hasattr(self.memory, "start_pose"):
+            self.memory.start_pose = np.asarray(start_pose, np.float64).reshape(3).copy()
+            self.memory.origin = np.asarray(world_origin, np.float64).reshape(2).copy()
+        self.memory.reset(1)
+        self.pose = np.asarray(start_pose, np.float64).reshape(3).copy()
+        self.t = 0
+        self.locals: list[torch.Tensor] = []  # uint8 (N,N) per step, for recall (only with a corrector)
+        self.snapshots: deque[torch.Tensor] = deque(maxlen=max(self.history, 1))
+        self.matches: list[LoopClosureMatch] = []
+        if self.detector is not None:
+            self.detector.reset()
+
+    def detach(self) -> None:
+        """Cut the autograd history of the recurrent state and the memory (between TBPTT chunks)."""
+        self.state = self.state.detach()
+        if isinstance(self.memory, EgocentricMemory):
+            self.memory.memory = self.memory.memory.detach()
+
+    def step(self, frame: torch.Tensor, delta: torch.Tensor) -> dict[str, Any]:
+        """frame (1,3,S,S) in [-1, 1]; delta (1,3) measured egomotion. Returns {"local": (1,N,N), "embedding":
+        (1,D) or None, "match": LoopClosureMatch or None, "corrected": bool, "pose": (3,) measured pose}."""
+        d = delta.reshape(1, 3).to(frame.dtype)
+        self.pose = compose(self.pose, d[0].detach().double().cpu().numpy())
+        self.state, local = self.bvu.step(self.state, frame, d)
+        self.memory.move(d)
+        self.memory.write_local(local)
+        emb, match, corrected = None, None, False
+        if self.place_net is not None:
+            emb = self.place_net(frame)
+            if self.store_embeddings:
+                self.memory.write_embedding(emb.detach())
+            if self.detector is not None:
+                match = self.detector.step(emb[0].detach(), self.pose[:2])
+        if self.corrector is not None:
+            self.locals.append((local[0].detach().clamp(0, 1) * 255).round().to(torch.uint8).cpu())
+            if self.t % self.history_every == 0:
+                self.snapshots.append(self.memory.global_map().detach())
+            if match is not None:
+                self._correct(local, match)
+                corrected = True
+        if match is not None:
+            self.matches.append(match)
+        self.t += 1
+        return {"local": local, "embedding": emb, "match": match, "corrected": corrected, "pose": self.pose.copy()}
+
+    def _correct(self, local: torch.Tensor, match: LoopClosureMatch) -> None:
+        recalled = self.locals[match.match].to(local.device, local.dtype)[None] / 255.0
+        hist = list(self.snapshots) + [self.memory.global_map().detach()]
+        hist = torch.stack(hist[-self.history:], dim=1) if self.history > 0 else hist[-1][:, None]
+        corrected = self.corrector(local, recalled, hist)
+        self.memory.write_local(corrected.reshape(1, 1, self.memory.height, self.memory.width).clamp(0, 1))
+
+    def global_map(self) -> torch.Tensor:
+        """(1,H,W) the memory's map channel in the current egocentric frame."""
+        return self.memory.global_map()
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Building the parts from plain settings (ESMNSystem's hyperparameters), shared with ESMNStream
+# ----------------------------------------------------------------------------------------------------------------
+#: state-dict prefix of each part inside an ESMNSystem checkpoint
+PARTS_PREFIXES: dict[str, str] = {"bvu": "bvu.", "place_net": "place_net.", "corrector": "corrector."}
+
+#: settings of the composite and their defaults (ESMNSystem's __init__ keywords mirror these)
+ESMN_DEFAULTS: dict[str, Any] = dict(
+    mapper="small", merge="tanh", lam=0.5, image_size=64, map_size=32, map_extent=7.68, state_upsample=1,
+    mapper_kwargs=None, merge_kwargs=None,
+    place_net="small", pu_dim=128, pu_kwargs=None, distance="mse",
+    memory="world", memory_size=500, store_embeddings=True,
+    loop_closure=True, radius_m=float(np.sqrt(10.0)), recent_window=80, alpha=0.9,
+    corrector="none", corrector_kwargs=None, history=4, history_every=16,
+)
+
+
+def build_parts(h: dict[str, Any]) -> dict[str, nn.Module | None]:
+    """{"bvu", "place_net", "corrector"} nn.Modules from settings ``h`` (keys of ESMN_DEFAULTS)."""
+    from esm_lit.models import build_place_net
+    from esm_lit.systems._build import build_bvu
+
+    h = {**ESMN_DEFAULTS, **h}
+    bvu = build_bvu(h["mapper"], h["merge"], h["image_size"], h["map_size"], h["map_extent"], h["state_upsample"],
+                    h["lam"], h["mapper_kwargs"], h["merge_kwargs"])
+    place_net = None
+    if h["place_net"] not in (None, "none"):
+        try:
+            place_net = build_place_net(h["place_net"], image_size=h["image_size"], dim=h["pu_dim"],
+                                        **(h["pu_kwargs"] or {}))
+        except ValueError as e:
+            raise ValueError(f"place_net={h['place_net']!r}: {e}") from None
+    corrector = None
+    if h["corrector"] == "3dcnn":
+        corrector = MapCorrector(**(h["corrector_kwargs"] or {}))
+    elif h["corrector"] not in (None, "none"):
+        raise ValueError(f"corrector={h['corrector']!r}: choose 'none' or '3dcnn'")
+    return {"bvu": bvu, "place_net": place_net, "corrector": corrector}
+
+
+def build_core(parts: dict[str, nn.Module | None], h: dict[str, Any], device=None) -> ESMNCore:
+    """An ESMNCore around ``parts`` with the memory and detector of settings ``h``."""
+    h = {**ESMN_DEFAULTS, **h}
+    cell = h["map_extent"] / h["map_size"]
+    mem = build_memory(h["memory"], h["memory_size"], cell, h["pu_dim"],
+                       h["store_embeddings"] and parts["place_net"] is not None, device=device)
+    det = None
+    if h["loop_closure"] and parts["place_net"] is not None:
+        det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=h["radius_m"], recent_window=h["recent_window"],
+                                  alpha=h["alpha"])
+    return ESMNCore(parts["bvu"], parts["place_net"], mem, det, parts["corrector"], h["distance"], h["history"],
+                    h["history_every"], h["store_embeddings"])
