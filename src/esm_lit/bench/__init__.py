@@ -16,6 +16,7 @@ from pathlib import Path
 #: section name -> module. Add a section by adding a module with ``run(args)`` and listing it here.
 SECTIONS: dict[str, str] = {
     "sim": "esm_lit.bench.sim",
+    "sim_render": "esm_lit.bench.sim_render",
     "train": "esm_lit.bench.train",
     "inference": "esm_lit.bench.inference",
     "models": "esm_lit.bench.models",

@@ -267,11 +267,11 @@ def render_frames(b0, b1, poses, col_l, focal, cam_h, edges, enorm, elen, eheigh
 
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
-def render_frames_parallel(poses, col_l, focal, cam_h, edges, enorm, elen, eheight, etex, edecal, eshade, etop,
+def render_frames_parallel(n_chunks, poses, col_l, focal, cam_h, edges, enorm, elen, eheight, etex, edecal, eshade, etop,
                            grid, cell_start, cell_edges, hmax, tex, floor_tex, ceil_tex, bg_kind, bg_z, bg_lv,
                            bg_add, bg_rgb, fog_density, fog_rgb, rgb, depth, decal_px):
-    """render_frames over all frames, frames split across numba threads (same arguments minus b0, b1)."""
-    n_chunks = min(poses.shape[0], 4 * nb.get_num_threads())
+    """render_frames over all frames split into ``n_chunks`` runs across numba threads (else as render_frames)."""
+    n_chunks = max(1, min(poses.shape[0], n_chunks))
     step = (poses.shape[0] + n_chunks - 1) // n_chunks
     for ch in nb.prange(n_chunks):
         b0 = ch * step

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from esm_lit.sim import raycast_kernel
@@ -179,7 +180,7 @@ class Renderer:
                     self._cell_edges, self._hmax, self._tex, self._floor, self._ceil, self._bg_kind, self._bg_z,
                     self._bg_lv, self._bg_add, self._bg_rgb, self._fog, self._fog_rgb, rgb, depth, counts)
             if self.parallel and b > 1:
-                raycast_kernel.render_frames_parallel(*args)
+                raycast_kernel.render_frames_parallel(4 * numba.get_num_threads(), *args)
             else:
                 raycast_kernel.render_frames(0, b, *args)
         per = counts.sum(axis=1)                                   # (B, ND)
