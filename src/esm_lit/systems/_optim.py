@@ -51,3 +51,14 @@ def detach_state(state: Any) -> Any:
     if hasattr(state, "detach"):
         return state.detach()
     return state
+
+
+def manual_step(system, opt, sched, loss, grad_clip: float) -> None:
+    """One manual-optimization update of a LightningModule: zero grads, backward, clip (norm), step, schedule."""
+    opt.zero_grad(set_to_none=True)
+    system.manual_backward(loss)
+    if grad_clip:
+        system.clip_gradients(opt, gradient_clip_val=grad_clip, gradient_clip_algorithm="norm")
+    opt.step()
+    if sched is not None:
+        sched.step()

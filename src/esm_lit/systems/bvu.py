@@ -19,7 +19,7 @@ import torch.nn.functional as F
 from torchmetrics import MeanSquaredError, MetricCollection, PearsonCorrCoef
 
 from esm_lit.systems._build import build_bvu
-from esm_lit.systems._optim import adam_with_schedule, check_choice, chunk_slices
+from esm_lit.systems._optim import adam_with_schedule, check_choice, chunk_slices, manual_step
 from esm_lit.systems.checkpoints import load_prefixed
 
 def _map_metrics() -> MetricCollection:
@@ -148,13 +148,7 @@ class BVURecurrentSystem(_BVUSystemBase):
             beliefs, state = self.bvu(frames[:, sl], delta[:, sl], state,
                                       None if teacher is None else teacher[:, sl])
             loss = F.mse_loss(beliefs, target[:, sl])
-            opt.zero_grad(set_to_none=True)
-            self.manual_backward(loss)
-            if self.hparams.grad_clip:
-                self.clip_gradients(opt, gradient_clip_val=self.hparams.grad_clip, gradient_clip_algorithm="norm")
-            opt.step()
-            if sched is not None:
-                sched.step()
+            manual_step(self, opt, sched, loss, self.hparams.grad_clip)
             state = state.detach()
             total = total + loss.detach() * (sl.stop - sl.start)
             last = beliefs[:, -1]

@@ -21,7 +21,7 @@ import torch
 import torch.nn.functional as F
 from torchmetrics import MeanMetric, MeanSquaredError, PearsonCorrCoef
 
-from esm_lit.systems._optim import adam_with_schedule, check_choice, chunk_slices
+from esm_lit.systems._optim import adam_with_schedule, check_choice, chunk_slices, manual_step
 from esm_lit.systems.checkpoints import load_prefixed
 from esm_lit.systems.esmn_core import ESMN_DEFAULTS, ESMNCore, build_core, build_parts
 from esm_lit.systems.targets import world_windows
@@ -124,13 +124,7 @@ class ESMNSystem(L.LightningModule):
         for sl in chunk_slices(T, self.hparams.tbptt_k):
             locals_ = torch.cat([self.core.step(frames[:, t], delta[:, t])["local"] for t in range(sl.start, sl.stop)])
             loss = F.mse_loss(locals_, target[sl])
-            opt.zero_grad(set_to_none=True)
-            self.manual_backward(loss)
-            if self.hparams.grad_clip:
-                self.clip_gradients(opt, gradient_clip_val=self.hparams.grad_clip, gradient_clip_algorithm="norm")
-            opt.step()
-            if sched is not None:
-                sched.step()
+            manual_step(self, opt, sched, loss, self.hparams.grad_clip)
             self.core.detach()
             total = total + loss.detach() * (sl.stop - sl.start)
         self.train_loss.update(total / T)
