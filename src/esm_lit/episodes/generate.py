@@ -78,7 +78,7 @@ class WorldTools:
     """Per-world renderer, laser and planner, built once per process and world."""
 
     def __init__(self, name: str, d: Any, loop_closure: bool) -> None:
-        from esm_lit.sim.laser import Laser, LaserSpec
+        from esm_lit.sim.laser import Laser
         from esm_lit.sim.render import Renderer
         from esm_lit.sim.trajectory import Planner, TrajectorySpec
         self.world = get_world(name)
