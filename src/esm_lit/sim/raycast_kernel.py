@@ -29,6 +29,16 @@ def _u8(c):
     return np.uint8(min(255.0, c + 0.5))
 
 
+@nb.njit(cache=True, fastmath=True, nogil=True, inline="always")
+def _dda_axis(p, d, g0, cell, i):
+    """Grid walk along one axis: (ray parameter of the next cell boundary, parameter step per cell)."""
+    if d > 1e-12:
+        return (g0 + (i + 1) * cell - p) / d, cell / d
+    if d < -1e-12:
+        return (g0 + i * cell - p) / d, -cell / d
+    return 1e30, 1e30
+
+
 @nb.njit(cache=True, fastmath=True, nogil=True)
 def render_frames(b0, b1, poses, col_l, focal, cam_h, edges, enorm, elen, eheight, etex, edecal, eshade, etop,
                   grid, cell_start, cell_edges, hmax, tex, floor_tex, ceil_tex, bg_kind, bg_z, bg_lv, bg_add,
@@ -97,24 +107,8 @@ def render_frames(b0, b1, poses, col_l, focal, cam_h, edges, enorm, elen, eheigh
             iy = min(max(int(math.floor((py - grid_y0) / grid_cell)), 0), grid_ny - 1)
             step_x = 1 if dx > 0 else -1
             step_y = 1 if dy > 0 else -1
-            if dx > 1e-12:
-                tmx = (grid_x0 + (ix + 1) * grid_cell - x) / dx
-                tdx = grid_cell / dx
-            elif dx < -1e-12:
-                tmx = (grid_x0 + ix * grid_cell - x) / dx
-                tdx = -grid_cell / dx
-            else:
-                tmx = 1e30
-                tdx = 1e30
-            if dy > 1e-12:
-                tmy = (grid_y0 + (iy + 1) * grid_cell - y) / dy
-                tdy = grid_cell / dy
-            elif dy < -1e-12:
-                tmy = (grid_y0 + iy * grid_cell - y) / dy
-                tdy = -grid_cell / dy
-            else:
-                tmy = 1e30
-                tdy = 1e30
+            tmx, tdx = _dda_axis(x, dx, grid_x0, grid_cell, ix)
+            tmy, tdy = _dda_axis(y, dy, grid_y0, grid_cell, iy)
             t_in = t0
             while True:
                 t_out = min(tmx, tmy, t1)
