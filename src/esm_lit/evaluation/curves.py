@@ -102,7 +102,7 @@ def write_curves_csv(
                 nan = _array(curves.get(f"{metric}_nan_count", np.zeros(mean.size)))
                 for t in range(mean.size):
                     n = "" if count is None else int(count[t])
-                    w.writerow([metric, label, n, t + 1, repr(mean[t]), repr(std[t]), int(nan[t])])
+                    w.writerow([metric, label, n, t + 1, repr(float(mean[t])), repr(float(std[t])), int(nan[t])])
         for metric, (mean, std, n) in (chance or {}).items():
             w.writerow([metric, "Chance", int(n), "all", repr(float(mean)), repr(float(std)), 0])
     return path

@@ -18,7 +18,8 @@ def hazen_quantile(x: Tensor, p: Tensor) -> Tensor:
 
     Piecewise-linear through the points ((i - 0.5) / N, x_(i)), constant beyond the first and last: (K,) float64.
 
-    >>> hazen_quantile(torch.tensor([1.0, 2.0, 3.0, 4.0]), torch.tensor([0.0, 0.25, 0.5, 0.6, 1.0], dtype=torch.float64)).tolist()
+    >>> p = torch.tensor([0.0, 0.25, 0.5, 0.6, 1.0], dtype=torch.float64)
+    >>> hazen_quantile(torch.tensor([1.0, 2.0, 3.0, 4.0]), p).tolist()
     [1.0, 1.5, 2.5, 2.9, 4.0]
     """
     xs = torch.sort(x.to(torch.float64)).values

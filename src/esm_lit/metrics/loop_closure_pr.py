@@ -126,6 +126,6 @@ class LoopClosurePR(Metric):
         self.labels.append(labels.to(torch.float64))  # 0/1 floats: every backend can gather them
 
     def compute(self) -> dict[str, Tensor]:
-        if not self.scores:
+        if isinstance(self.scores, list) and not self.scores:  # after a DDP sync the state is one tensor
             raise ValueError("LoopClosurePR.compute() before any update: no scores")
         return _loop_closure_compute(dim_zero_cat(self.scores), dim_zero_cat(self.labels))

@@ -70,7 +70,8 @@ class MapCorrelation(PairMapMetric):
 
     >>> import torch
     >>> m = MapCorrelation()
-    >>> m.update(torch.tensor([[[0.0, 0.9], [0.1, 1.0]], [[0.2, 0.2], [0.2, 0.2]]]), torch.tensor([[[0.0, 1.0], [0.0, 1.0]]] * 2))
+    >>> p = torch.tensor([[[0.0, 0.9], [0.1, 1.0]], [[0.2, 0.2], [0.2, 0.2]]])  # the second map is constant
+    >>> m.update(p, torch.tensor([[[0.0, 1.0], [0.0, 1.0]]] * 2))
     >>> out = m.compute()
     >>> round(float(out["cor"]), 4), int(out["cor_nan_count"]), int(out["count"])
     (0.9939, 1, 2)
