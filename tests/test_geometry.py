@@ -88,6 +88,34 @@ def test_world_grid_roundtrip():
     np.testing.assert_allclose(G.grid_to_world(uv, (-12.0, 12.0), 0.1), pts, atol=1e-9)
 
 
+
+@pytest.mark.parametrize("size, cell, ss", [(32, 0.24, 8), (17, 0.5, 1), (8, 1.92, 3)])
+def test_world_to_map_affine_matches_agent_to_map(size, cell, ss):
+    """(col, row) from the affine matrix = s * (v, u) of agent_to_map(world_to_agent(pose, p)), random poses."""
+    poses = random_poses(40)
+    A = G.world_to_map_affine(poses, size, cell, ss)
+    assert A.shape == (40, 2, 3)
+    for pose, a in zip(poses, A):
+        pts = pose[:2] + rng.uniform(-6, 6, size=(30, 2))
+        oracle = G.agent_to_map(G.world_to_agent(pose, pts), size, cell)[..., ::-1] * ss
+        np.testing.assert_allclose(pts @ a[:, :2].T + a[:, 2], oracle, atol=1e-9)
+    # the agent sits at the sub-cell grid's centre and its forward point is straight up
+    a = G.world_to_map_affine(poses[:1], size, cell, ss)[0]
+    fwd = G.agent_to_world(poses[0], [cell, 0.0])
+    np.testing.assert_allclose(a @ [*poses[0, :2], 1.0], [size * ss / 2] * 2, atol=1e-9)
+    np.testing.assert_allclose(a @ [*fwd, 1.0], [size * ss / 2, size * ss / 2 - ss], atol=1e-9)
+
+
+@pytest.mark.parametrize("ss", [1, 4])
+def test_world_to_grid_affine_matches_world_to_grid(ss):
+    for _ in range(10):
+        origin, cell = rng.uniform(-20, 20, 2), rng.uniform(0.05, 1.0)
+        pts = rng.uniform(-30, 30, size=(50, 2))
+        a = G.world_to_grid_affine(origin, cell, ss)
+        assert a.shape == (1, 2, 3)
+        oracle = G.world_to_grid(pts, origin, cell)[..., ::-1] * ss
+        np.testing.assert_allclose(pts @ a[0, :, :2].T + a[0, :, 2], oracle, atol=1e-9)
+
 def _blob_map(n, cell, centre_agent, radius):
     """A disk of radius (m) around an agent-frame point, rasterised at cell centres."""
     fl = G.cell_centres_agent(n, cell)

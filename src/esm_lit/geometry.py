@@ -40,6 +40,11 @@ Warping (spatial transformer)
   ``align_corners=False`` that resamples an egocentric map of step ``t-1`` into the frame of step ``t``.
   ``grid_sample(mode='bilinear', padding_mode='zeros', align_corners=False)`` must be used with it (``warp_map``).
 * The authors' stnbhwd matrices (``align_corners=True``, (row, col) ordering) convert with ``stnbhwd_to_torch``.
+
+Rasteriser affines
+------------------
+* ``world_to_map_affine`` / ``world_to_grid_affine``: 2x3 numpy matrices taking world ``(x, y, 1)`` to the
+  ``(col, row)`` of egocentric / world map sub-cells (supersampled ``agent_to_map`` / ``world_to_grid``).
 """
 from __future__ import annotations
 
@@ -237,6 +242,33 @@ def world_grid_cell_centres(shape: tuple[int, int], origin: ArrayLike, cell: flo
     h, w = shape
     uu, vv = np.meshgrid(np.arange(h) + 0.5, np.arange(w) + 0.5, indexing="ij")
     return grid_to_world(np.stack([uu, vv], axis=-1), origin, cell)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Affine maps world (x, y, 1) -> map (col, row), for rasterisers (numpy). Output order is (col, row) = (v, u): the
+# (x-like, y-like) order of a scan-line filler; ``supersample`` s scales to sub-cells of side cell / s.
+# ----------------------------------------------------------------------------------------------------------------
+def world_to_map_affine(poses: ArrayLike, size: int, cell: float, supersample: int = 1) -> np.ndarray:
+    """(T, 2, 3) affine maps world ``(x, y, 1)`` -> egocentric sub-cell ``(col, row) = (v * s, u * s)`` of the maps
+    of ``poses`` (T, 3), with ``(u, v) = agent_to_map(world_to_agent(pose, p), size, cell)`` and s = supersample."""
+    p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+    k = supersample / cell
+    c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+    # f = c dx + s dy, l = -s dx + c dy ; u = N/2 - f/cell ; v = N/2 - l/cell
+    A = np.empty((p.shape[0], 2, 3))
+    A[:, 0, 0], A[:, 0, 1] = s * k, -c * k                        # col = s*(N/2) - l*k
+    A[:, 1, 0], A[:, 1, 1] = -c * k, -s * k                       # row = s*(N/2) - f*k
+    half = size / 2.0 * supersample
+    A[:, 0, 2] = half - (A[:, 0, 0] * p[:, 0] + A[:, 0, 1] * p[:, 1])
+    A[:, 1, 2] = half - (A[:, 1, 0] * p[:, 0] + A[:, 1, 1] * p[:, 1])
+    return A
+
+
+def world_to_grid_affine(origin: ArrayLike, cell: float, supersample: int = 1) -> np.ndarray:
+    """(1, 2, 3) affine map world ``(x, y, 1)`` -> world-map sub-cell ``(col, row) = (v * s, u * s)`` with
+    ``(u, v) = world_to_grid(p, origin, cell)`` and s = supersample."""
+    k = supersample / cell
+    return np.array([[[k, 0.0, -float(origin[0]) * k], [0.0, -k, float(origin[1]) * k]]])
 
 
 # ----------------------------------------------------------------------------------------------------------------

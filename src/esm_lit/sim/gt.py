@@ -21,6 +21,8 @@ import math
 import numba
 import numpy as np
 
+from esm_lit import geometry as geo
+
 _ALL = np.uint64(0xFFFFFFFFFFFFFFFF)
 
 
@@ -94,29 +96,6 @@ def scan_polygons(poses: np.ndarray, angles: np.ndarray, ranges: np.ndarray, hit
     nverts = np.empty(poses.shape[0], dtype=np.int64)
     _build_polygons(poses, angles, r, hits, bool(full_circle), verts, nverts)
     return verts, nverts
-
-
-def egocentric_affine(target_poses: np.ndarray, size: int, extent: float, supersample: int) -> np.ndarray:
-    """(T, 2, 3) affine maps world (x, y, 1) -> sub-cell (col, row) coords of the egocentric maps of ``target_poses``
-    (T, 3): ``col = v * s``, ``row = u * s`` with (u, v) = geometry.agent_to_map(world_to_agent(pose, p))."""
-    p = np.asarray(target_poses, dtype=np.float64).reshape(-1, 3)
-    cell = extent / size
-    k = supersample / cell
-    c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
-    # f = c dx + s dy, l = -s dx + c dy ; u = N/2 - f/cell ; v = N/2 - l/cell
-    A = np.empty((p.shape[0], 2, 3))
-    A[:, 0, 0], A[:, 0, 1] = s * k, -c * k                        # col = s*(N/2) - l*k
-    A[:, 1, 0], A[:, 1, 1] = -c * k, -s * k                       # row = s*(N/2) - f*k
-    half = size / 2.0 * supersample
-    A[:, 0, 2] = half - (A[:, 0, 0] * p[:, 0] + A[:, 0, 1] * p[:, 1])
-    A[:, 1, 2] = half - (A[:, 1, 0] * p[:, 0] + A[:, 1, 1] * p[:, 1])
-    return A
-
-
-def world_grid_affine(origin: tuple[float, float], cell: float, supersample: int) -> np.ndarray:
-    """(1, 2, 3) affine world (x, y, 1) -> sub-cell (col, row) of a world map (geometry.world_to_grid)."""
-    k = supersample / cell
-    return np.array([[[k, 0.0, -origin[0] * k], [0.0, -k, origin[1] * k]]])
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -251,7 +230,8 @@ def union_fraction(verts: np.ndarray, windows: np.ndarray, affines: np.ndarray, 
 
     verts: (P, V, 2) world polygon vertices (``nverts`` (P,) of each used; default all V).
     windows: (T, 2) int, target t uses polygons ``windows[t, 0] : windows[t, 1]``.
-    affines: (T, 2, 3) world -> sub-cell (col, row) coordinates (``egocentric_affine`` / ``world_grid_affine``).
+    affines: (T, 2, 3) world -> sub-cell (col, row) coordinates (geometry.world_to_map_affine /
+    world_to_grid_affine).
     shape: (rows, cols) in cells; supersample: sub-cells per cell side. Returns (T, rows, cols) float32 in [0, 1].
     """
     verts = np.ascontiguousarray(verts, dtype=np.float64)
@@ -289,7 +269,7 @@ def free_fraction_map(poses: np.ndarray, angles: np.ndarray, ranges: np.ndarray,
     """
     _check_map(size, extent, supersample)
     verts, nverts = scan_polygons(poses, angles, ranges, hits, full_circle)
-    A = egocentric_affine(np.asarray(target_pose, dtype=np.float64)[None], size, extent, supersample)
+    A = geo.world_to_map_affine(np.asarray(target_pose, dtype=np.float64)[None], size, extent / size, supersample)
     return union_fraction(verts, np.array([[0, verts.shape[0]]]), A, (size, size), supersample, nverts)[0]
 
 
@@ -321,7 +301,7 @@ def egocentric_maps(polys: tuple[np.ndarray, np.ndarray], poses: np.ndarray, win
     """Free-fraction maps of polygon ranges ``windows`` (M, 2) in the frames of ``poses[targets]`` (M,).
     polys: (verts, nverts) from ``scan_polygons`` for the T steps; poses (T, 3). Returns (M, size, size) float32."""
     _check_map(size, extent, supersample)
-    A = egocentric_affine(np.asarray(poses)[np.asarray(targets)], size, extent, supersample)
+    A = geo.world_to_map_affine(np.asarray(poses)[np.asarray(targets)], size, extent / size, supersample)
     return union_fraction(polys[0], windows, A, (size, size), supersample, polys[1])
 
 
@@ -337,7 +317,7 @@ def world_free_map(polys: tuple[np.ndarray, np.ndarray], origin: tuple[float, fl
                    cell: float, supersample: int = 4) -> np.ndarray:
     """World-frame free fraction of the union of all polygons ``(verts (P, V, 2), nverts (P,))``: (H, W) float32
     in geometry's world-map indexing (origin = top-left corner, rows go south)."""
-    A = world_grid_affine(origin, cell, supersample)
+    A = geo.world_to_grid_affine(origin, cell, supersample)
     return union_fraction(polys[0], np.array([[0, polys[0].shape[0]]]), A, shape, supersample, polys[1])[0]
 
 
