@@ -25,6 +25,23 @@ from esm_lit.realdata.io import SourceDataError
 from esm_lit.realdata.matfiles import load_pose_table
 
 
+def record_poses(record_path: str | os.PathLike, frames: tuple[int, int] | None = None) -> np.ndarray:
+    """Agent poses (T, 3) of a record file's rows (body pose -> agent pose, module docstring).
+
+    frames: (first, last) 1-based inclusive rows (default all). SourceDataError naming the file for a bad range or
+    fewer than 2 poses."""
+    record_path = Path(record_path)
+    table = load_pose_table(record_path)
+    if frames is not None:
+        lo, hi = int(frames[0]), int(frames[1])
+        if not 1 <= lo <= hi <= table.shape[0]:
+            raise SourceDataError(f"{record_path}: frames {frames} outside rows 1..{table.shape[0]}")
+        table = table[lo - 1:hi]
+    if table.shape[0] < 2:
+        raise SourceDataError(f"{record_path}: a trajectory needs at least 2 poses")
+    return body_to_agent_pose(table)
+
+
 def episode_from_record(world, record_path: str | os.PathLike, *, episode_id: str, split: str,
                         frames: tuple[int, int] | None = None, width: int = 64, height: int = 64,
                         hfov_deg: float = AUTHORS_HFOV_DEG, camera_height: float = 1.58, laser_height: float = 0.88,
@@ -39,15 +56,7 @@ def episode_from_record(world, record_path: str | os.PathLike, *, episode_id: st
     from esm_lit.sim.render import Renderer
 
     record_path = Path(record_path)
-    table = load_pose_table(record_path)
-    if frames is not None:
-        lo, hi = int(frames[0]), int(frames[1])
-        if not 1 <= lo <= hi <= table.shape[0]:
-            raise SourceDataError(f"{record_path}: frames {frames} outside rows 1..{table.shape[0]}")
-        table = table[lo - 1:hi]
-    if table.shape[0] < 2:
-        raise SourceDataError(f"{record_path}: a trajectory needs at least 2 poses")
-    pose = body_to_agent_pose(table)
+    pose = record_poses(record_path, frames)
     rnd = Renderer(world, width=width, height=height, hfov_deg=hfov_deg, camera_height=camera_height)
     out = rnd.render_full(pose)
     spec = LaserSpec(fov_deg=hfov_deg, n_rays=n_rays, max_range=max_range, height=laser_height)
