@@ -8,6 +8,15 @@ import torch
 import torch.nn.functional as F
 
 
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """The metric tests are small: one intra-op thread avoids thread contention on a shared 2-core machine."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture
 def authors_fixtures(authors_dir: Path) -> Path:
     """The authors' released data: tests/conftest.py's ``authors_dir`` ($ESM_LIT_AUTHORS_FIXTURES, else

@@ -45,6 +45,7 @@ def _run(metrics, preds, target, seq, scores, labels, rows, cut):
 
 def _worker(rank: int, port: int, out_dir: str) -> None:
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port))
+    torch.set_num_threads(1)
     dist.init_process_group("gloo", rank=rank, world_size=WORLD)
     try:
         preds, target, seq, scores, labels = _data()

@@ -82,3 +82,23 @@ def test_plot_and_csv_round_trip(sequences, tmp_path):
             np.testing.assert_array_equal(back[label][key], series[label][key].numpy())
     with pytest.raises(ValueError, match="no curve"):
         plot_map_curves({"x": {"mse": np.zeros(3)}}, tmp_path / "bad.png")
+
+
+def test_a_per_step_mask_applies_to_its_own_step(sequences):
+    preds, final, _ = sequences
+    mask = torch.rand(preds.shape, generator=torch.Generator().manual_seed(4)) > 0.4
+    out = map_curves(preds, final, cell_size=0.48, mask=mask, metrics=("mse", "mi"))
+    for t in range(4):
+        assert float(out["mse"][t]) == pytest.approx(float(map_mse(preds[:, t], final, mask[:, t])), abs=1e-12)
+        assert float(out["mi"][t]) == pytest.approx(float(map_mutual_information(preds[:, t], final, mask[:, t])))
+    with pytest.raises(ValueError, match="mask has shape"):
+        map_curves(preds, final, cell_size=0.48, mask=mask[:, :2])
+
+
+def test_forward_returns_the_batch_value_and_keeps_accumulating(sequences):
+    preds, final, _ = sequences
+    m = MapCurves(num_steps=4, cell_size=0.48, metrics=("cor",))
+    batch = m(preds[:1], final[:1])
+    torch.testing.assert_close(batch["cor"], map_curves(preds[:1], final[:1], cell_size=0.48, metrics=("cor",))["cor"])
+    m(preds[1:], final[1:])
+    torch.testing.assert_close(m.compute()["cor"], map_curves(preds, final, cell_size=0.48, metrics=("cor",))["cor"])

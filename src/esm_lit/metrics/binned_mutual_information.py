@@ -69,7 +69,8 @@ def binned_map_mutual_information(
         reduction: "mean" or "none".
 
     Returns:
-        float64 bits, at most log2(num_bins) (Miller-Madow can go slightly below 0); 0-dim or (B,).
+        float64 bits; the plug-in value lies in [0, log2(num_bins)], Miller-Madow shifts it by
+        ``(m_P + m_G - m_PG - 1) / (2 n ln 2)`` (O(1/n), either sign); 0-dim or (B,).
         Report it with its null: ``binned_map_mutual_information_null`` or the class's ``mi_binned_null``.
 
     >>> import torch

@@ -54,6 +54,16 @@ def _reference_maps(x: Tensor | None, preds: Tensor, reference: str, name: str) 
     return x[:, None].expand(B, T, H, W)
 
 
+def _step_mask(mask: Tensor | None, preds: Tensor) -> Tensor | None:
+    """A validity mask (B, H, W) (same for every step) or (B, T, H, W) (per step) -> (B*T, H, W) bool."""
+    if mask is None:
+        return None
+    B, T, H, W = preds.shape
+    if isinstance(mask, Tensor) and mask.shape == (B, H, W):
+        mask = mask[:, None].expand(B, T, H, W)
+    return check_mask(mask, preds.shape).reshape(B * T, H, W)
+
+
 def _map_curves_update(
     preds: Tensor,
     target: Tensor,
@@ -80,8 +90,7 @@ def _map_curves_update(
         raise ValueError(f"preds must be a non-empty (B, T, H, W) tensor, got shape {tuple(preds.shape)}")
     B, T, H, W = preds.shape
     target = _reference_maps(_as_real(target, "target"), preds, reference, "target")
-    if mask is not None:
-        mask = _reference_maps(check_mask(mask, mask.shape), preds, reference, "mask").reshape(B * T, H, W)
+    mask = _step_mask(mask, preds)
     flat = {"preds": preds.reshape(B * T, H, W), "target": target.reshape(B * T, H, W), "mask": mask}
     check_occupied_args(preds_occupied, target_occupied)
     if preds_occupied is not None:
@@ -121,7 +130,7 @@ def map_curves(preds: Tensor, target: Tensor, cell_size: float, mask: Tensor | N
         preds: (B, T, H, W) predicted maps at steps 1..T, real, any range.
         target: (B, H, W) final ground truth, or (B, T, H, W) (its last step is used with reference="final").
         cell_size: metres per cell (map accuracy in m**2).
-        mask: optional (B, H, W) or (B, T, H, W) bool.
+        mask: optional (B, H, W) bool (every step) or (B, T, H, W) (step t's valid cells, whatever the reference).
         **options: as ``MapCurves`` (reference, metrics, normalize, threshold, num_bins, bias_correction, null,
             num_null_draws, seed, and preds_occupied / target_occupied maps).
 
@@ -143,7 +152,8 @@ class MapCurves(PerMapMetric):
     """Per-step map-metric curves (Figure 5) accumulated over sequences; DDP-safe sum states of shape (T,).
 
     ``update(preds, target, mask=None, preds_occupied=None, target_occupied=None)``: preds (B, T, H, W) with
-    T = ``num_steps``; target (B, H, W) or (B, T, H, W) (see ``reference``); mask (B, H, W) or (B, T, H, W) bool.
+    T = ``num_steps``; target (B, H, W) or (B, T, H, W) (see ``reference``); mask (B, H, W) bool, the same for every
+    step, or (B, T, H, W), per step.
     ``compute()``: {key: (T,) mean, key_std, key_nan_count, "count"} for ``curve_keys(metrics, occupied)``.
 
     >>> import torch
