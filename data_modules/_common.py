@@ -200,7 +200,9 @@ class EpisodeDataModuleBase:
         train = role == "train"
         kwargs = dict(batch_size=self.batch_size, sampler=EpochSampler(ds, shuffle=train, seed=self.seed),
                       num_workers=self.num_workers, worker_init_fn=worker_init_fn,
-                      persistent_workers=self.num_workers > 0, collate_fn=getattr(self, "collate_fn", None))
+                      persistent_workers=self.num_workers > 0, collate_fn=getattr(self, "collate_fn", None),
+                      # own generator: creating an iterator must not draw from the global torch RNG (exact resume)
+                      generator=torch.Generator().manual_seed(self.seed))
         if train:
             return ResumableDataLoader(ds, progress=trainer_progress(self), **kwargs)
         return DataLoader(ds, **kwargs)

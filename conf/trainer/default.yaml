@@ -2,6 +2,7 @@
 _target_: lightning.pytorch.Trainer
 default_root_dir: ${paths.output_dir}
 accelerator: auto
+strategy: auto
 devices: 1
 num_nodes: 1
 max_epochs: 10

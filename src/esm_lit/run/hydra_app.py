@@ -49,6 +49,10 @@ def _pin_argv_for_ranks(prog: str, subcommand: str, cfg: DictConfig, ckpt: str |
     from hydra.core.hydra_config import HydraConfig
     hc = HydraConfig.get()
     keep = [o for o in hc.overrides.task if o.split("=", 1)[0].lstrip("+~") not in _NOT_FOR_RANKS]
+    keep += [o for o in hc.overrides.hydra  # e.g. hydra.searchpath; not the run/sweep folders or the sweeper
+             if not o.lstrip("+~").startswith(("hydra.run", "hydra.sweep", "hydra.mode", "hydra/sweeper",
+                                                "hydra.job.name", "hydra.output_subdir", "hydra.job.num",
+                                                "hydra.job.id"))]
     pinned = [f"run_name={cfg.run_name}", "resume=false", f"ckpt_path={ckpt if ckpt else 'null'}"]
     # Lightning appends hydra.run.dir=<HydraConfig.run.dir>; make that this job's folder (also in a sweep)
     OmegaConf.set_readonly(hc, False)
@@ -65,6 +69,7 @@ def _job(subcommand: str, task: Callable[[DictConfig], dict[str, Any]], prog: st
     from esm_lit.run.run_dir import resolve_fit_ckpt, run_dir, write_result
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
+    cfg.task = subcommand
     os.environ.setdefault("WANDB_MODE", "offline")
     try:
         if "LOCAL_RANK" not in os.environ and "ESM_LIT_RANK_ARGV" not in os.environ:
@@ -103,8 +108,6 @@ def hydra_run(subcommand: str, config_name: str, task: Callable[[DictConfig], di
         return 2
     saved = list(sys.argv)
     prog = saved[0]
-    if not any(a.startswith("task=") for a in argv):
-        argv = [f"task={subcommand}", *argv]
 
     @hydra.main(config_path=str(conf_dir()), config_name=config_name, version_base="1.3")
     def _main(cfg: DictConfig) -> float | None:
