@@ -8,5 +8,6 @@ defaults:
 out_dir: ???
 workers: 1
 batch_size: 256
+layout: esm          # esm | twod3ds (also write 2D3DS folders under out_dir/twod3ds)
 preview: true
 progress: true

@@ -137,3 +137,18 @@ def test_help_prints_config_and_presets(capsys):
     out = capsys.readouterr().out
     for word in ("quick", "paper", "loop_closure", "long", "accum_window", "max_turn_deg", "out_dir"):
         assert word in out
+
+
+@pytest.mark.slow
+def test_two_workers_match_one(tiny, tmp_path):
+    """workers=2 (spawned processes, one numba thread each) writes the same episodes and manifest as workers=1."""
+    root, _ = tiny
+    res = generate(_cfg(tmp_path, "workers=2"))
+    assert res["generated"] == 3
+    assert read_manifest(tmp_path)["splits"] == read_manifest(root)["splits"]
+    for split in ("train", "test"):
+        for a, b in zip(episode_dirs(root, split), episode_dirs(tmp_path, split), strict=True):
+            ea, eb = read_episode(a), read_episode(b)
+            assert ea.arrays.keys() == eb.arrays.keys()
+            for k in ea.arrays:
+                np.testing.assert_array_equal(ea[k], eb[k], err_msg=f"{a.name}/{k}")

@@ -62,6 +62,8 @@ class TrajectoryConfig:
     leg_min_m: float = 3.0                 # preferred minimum goal distance (m)
     revisit_prob: float = 0.25             # chance a goal is an earlier place
     random_start: bool = True              # random start cell (loop-closure worlds always use start_pose)
+    record: Optional[str] = None           # authors-style record file (rec_*.txt / pose*.mat) replayed instead of
+    #                                        planning: episode i of a world uses record rows [i*steps, (i+1)*steps)
 
 
 @dataclass
@@ -81,7 +83,8 @@ class SplitOverrides:
 @dataclass
 class DatasetConfig:
     name: str = "quick"                    # preset name, recorded in the manifest
-    worlds: List[str] = field(default_factory=list)               # world names (sim.presets.get_world)
+    worlds: List[str] = field(default_factory=list)               # world names (sim.presets.get_world) or
+    #                                                               'sdf:<path>' (a Gazebo SDF world file)
     loop_closure_worlds: List[str] = field(default_factory=list)  # routes that end back at the start
     splits: SplitOverrides = field(default_factory=lambda: SplitOverrides())  # overrides of world_split
     episodes_per_world: int = 2            # episodes per world in ``worlds``
@@ -102,6 +105,8 @@ class GenerateConfig:
     out_dir: str = MISSING                 # dataset root to write (manifest.json, <split>/<episode>/)
     workers: int = 1                       # worker processes (each renders its episodes in batches)
     batch_size: int = 256                  # poses per render / laser call
+    layout: str = "esm"                    # esm: episode format v1; twod3ds: also <out_dir>/twod3ds/<world>/ in the
+    #                                        2D3DS folder layout (realdata/twod3ds.py reads it back)
     preview: bool = True                   # write preview_<split>.png per split
     progress: bool = True                  # tqdm progress bar
 
@@ -123,6 +128,35 @@ def map_geometry(maps: Any) -> tuple[int, float]:
     if size is None or extent is None:
         raise ValueError("dataset.maps: give a preset or both size and extent_m")
     return int(size), float(extent)
+
+
+#: Output layouts of ``esm-lit generate``.
+LAYOUTS = ("esm", "twod3ds")
+#: Trajectory keys that are not TrajectorySpec (planner) fields.
+_NOT_PLANNER = ("random_start", "record")
+
+
+def planner_kwargs(tr: Any) -> dict[str, Any]:
+    """The TrajectorySpec keyword arguments of a ``dataset.trajectory`` node (or dict)."""
+    return {k: tr[k] for k in tr if k not in _NOT_PLANNER}
+
+
+def record_poses(path: str):
+    """(T, 3) agent poses of the ``dataset.trajectory.record`` file; ValueError naming the key for a bad file."""
+    from esm_lit.realdata.record_episode import record_poses as read
+    try:
+        return read(str(path))
+    except ValueError as e:                  # SourceDataError names the file
+        raise ValueError(f"dataset.trajectory.record: {e}") from None
+
+
+def _check_record(d: Any) -> None:
+    n = record_poses(d.trajectory.record).shape[0]
+    for names, n_ep, steps in ((d.worlds, d.episodes_per_world, d.steps),
+                               (d.loop_closure_worlds, d.loop_closure_episodes, d.loop_closure_steps)):
+        if len(names) and n_ep * steps > n:
+            raise ValueError(f"dataset.trajectory.record: {d.trajectory.record} has {n} poses, fewer than "
+                             f"{n_ep} episodes x {steps} steps")
 
 
 def _need(ok: bool, key: str, value: Any, what: str) -> None:
@@ -168,7 +202,7 @@ def check_config(cfg: Any) -> None:
         v = getattr(tr, key)
         _need(0 < v <= lim + 1e-9, f"dataset.trajectory.{key}", v, f"in (0, {lim:g}] (the paper's egomotion limit)")
     try:
-        check_trajectory(TrajectorySpec(**{k: getattr(tr, k) for k in tr if k != "random_start"}),
+        check_trajectory(TrajectorySpec(**planner_kwargs(tr)),
                          key="dataset.trajectory")
         NoiseSpec(**{k: getattr(d.noise, k) for k in d.noise})
     except ValueError as e:
@@ -176,6 +210,9 @@ def check_config(cfg: Any) -> None:
         raise ValueError(msg if msg.startswith("dataset.") else f"dataset.{msg}") from None
     _need(cfg.workers >= 1, "workers", cfg.workers, "a positive integer")
     _need(cfg.batch_size >= 1, "batch_size", cfg.batch_size, "a positive integer")
+    _need(cfg.layout in LAYOUTS, "layout", cfg.layout, f"one of {list(LAYOUTS)}")
+    if tr.record is not None:
+        _check_record(d)
     out = Path(str(cfg.out_dir))
     try:
         out.mkdir(parents=True, exist_ok=True)

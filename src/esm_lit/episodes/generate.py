@@ -3,11 +3,15 @@
     esm-lit generate dataset=quick out_dir=data/quick workers=2
     esm-lit generate --help                       # the composed config, its keys and the dataset presets
 
-Per episode: a pre-planned trajectory (sim.trajectory) -> measured egomotion (sim.noise) -> camera frames and
+Per episode: a pre-planned trajectory (sim.trajectory; or rows of a record file, ``dataset.trajectory.record``)
+-> measured egomotion (sim.noise) -> camera frames and
 decal labels (sim.render, in batches of ``batch_size`` poses) -> laser scans (sim.laser) -> current, accumulated,
 fixed-start-window and world-frame free-space maps (sim.gt) and the layout occupancy (sim.occupancy).
 Re-running skips complete episodes generated with the same settings and rebuilds missing, broken or stale ones.
 Splits are by world (a world's episodes all go to its split); the manifest records worlds, seeds, settings.
+World names are sim.presets names or ``sdf:<path>`` (a Gazebo SDF file, sim/sdf.py; split "train" unless
+``dataset.splits`` says otherwise). ``layout=twod3ds`` also writes every episode in the 2D3DS folder layout
+(episodes/twod3ds_layout.py).
 """
 from __future__ import annotations
 
@@ -15,6 +19,7 @@ import functools
 import hashlib
 import json
 import multiprocessing as mp
+import os
 import re
 import sys
 import time
@@ -34,10 +39,41 @@ SPLITS = ("train", "val", "test")
 # ----------------------------------------------------------------------------------------------------------------
 # Worlds
 # ----------------------------------------------------------------------------------------------------------------
-@functools.lru_cache(maxsize=8)
+SDF_PREFIX = "sdf:"
+
+
+def _stamp(path: str | Path) -> tuple[int, int] | None:
+    """(mtime_ns, size) of a file (None when absent): in-process caches of file-backed inputs key on it."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_mtime_ns, st.st_size
+
+
+def world_stamp(name: str) -> tuple[int, int] | None:
+    return _stamp(Path(name[len(SDF_PREFIX):]).expanduser()) if name.startswith(SDF_PREFIX) else None
+
+
 def get_world(name: str):
-    """The World called ``name``; ValueError naming ``dataset.worlds`` for an unknown one."""
+    """The World called ``name`` (a sim.presets name, or ``sdf:<path>`` for a Gazebo SDF world file); ValueError
+    naming ``dataset.worlds`` for an unknown name or an unreadable SDF file. Cached per process (SDF files by
+    their modification stamp)."""
+    return _get_world(name, world_stamp(name))
+
+
+@functools.lru_cache(maxsize=8)
+def _get_world(name: str, stamp: tuple[int, int] | None):
     from esm_lit.sim import presets
+    if name.startswith(SDF_PREFIX):
+        from esm_lit.sim.sdf import load_sdf_world
+        path = Path(name[len(SDF_PREFIX):]).expanduser()
+        if not path.is_file():
+            raise ValueError(f"dataset.worlds: {name!r}: SDF file {str(path)!r} not found")
+        try:
+            return load_sdf_world(path, name=name)
+        except ValueError as e:              # SourceDataError names the file
+            raise ValueError(f"dataset.worlds: {name!r}: {e}") from None
     try:
         return presets.get_world(name)
     except (KeyError, ValueError) as e:
@@ -45,8 +81,11 @@ def get_world(name: str):
 
 
 def world_split(name: str, overrides: dict[str, str]) -> str:
+    """The split of a world: ``dataset.splits`` overrides, else sim.presets.world_split ("train" for SDF)."""
     from esm_lit.sim import presets
-    return overrides.get(name) or presets.world_split(name)
+    if name in overrides:
+        return overrides[name]
+    return "train" if name.startswith(SDF_PREFIX) else presets.world_split(name)
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -61,6 +100,8 @@ class EpisodeJob:
     steps: int
     loop_closure: bool
     folder: str
+    index: int = 0                 # episode index within its world (record rows, 2D3DS camera id)
+    world_folder: str = ""         # filesystem-safe world name (2D3DS area folder)
 
 
 def episode_seed(base: int, world: str, index: int) -> int:
@@ -69,26 +110,56 @@ def episode_seed(base: int, world: str, index: int) -> int:
 
 
 def settings_hash(d: Any) -> str:
-    """Hash of the dataset settings that shape an episode (an episode made with other settings is stale)."""
+    """Hash of the dataset settings that shape an episode (an episode made with other settings is stale); with a
+    record file, of its contents too."""
     keep = {k: d[k] for k in ("sensor", "laser", "maps", "trajectory", "noise")}
+    rec = d["trajectory"].get("record")
+    if rec is not None:
+        keep["record_crc32"] = _file_crc32(str(rec))
     return hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _file_crc32(path: str) -> int:
+    try:
+        return zlib.crc32(Path(path).read_bytes())
+    except OSError as e:
+        raise ValueError(f"dataset.trajectory.record: cannot read {path!r} ({e.strerror or e})") from None
 
 
 class WorldTools:
     """Per-world renderer, laser and planner, built once per process and world."""
 
-    def __init__(self, name: str, d: Any, loop_closure: bool) -> None:
+    def __init__(self, name: str, d: Any, loop_closure: bool, stamp: tuple[int, int] | None = None) -> None:
         from esm_lit.sim.laser import Laser
         from esm_lit.sim.render import Renderer
+        from esm_lit.config.generate import planner_kwargs
         from esm_lit.sim.trajectory import Planner, TrajectorySpec
-        self.world = get_world(name)
+        self.world = _get_world(name, stamp)
         s, la, tr = d["sensor"], d["laser"], d["trajectory"]
         self.renderer = Renderer(self.world, width=s["image_size"][1], height=s["image_size"][0],
                                  hfov_deg=s["hfov_deg"], camera_height=s["camera_height"])
         self.laser = Laser(self.world, laser_spec(d))
-        tkw = dict(tr)
-        tkw["random_start"] = bool(tkw.get("random_start")) and not loop_closure
-        self.planner = Planner(self.world, TrajectorySpec(return_home=loop_closure, **tkw))
+        rec = tr.get("record")
+        self.record = None if rec is None else _record(str(rec), _stamp(str(rec)))
+        self.planner = None
+        if self.record is None:
+            rs = bool(tr.get("random_start")) and not loop_closure
+            self.planner = Planner(self.world, TrajectorySpec(return_home=loop_closure, random_start=rs,
+                                                              **planner_kwargs(tr)))
+
+    def trajectory(self, job: "EpisodeJob", rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """(poses (T, 3), delta (T, 3)): planned, or record rows [index*steps, (index+1)*steps)."""
+        if self.record is None:
+            return self.planner.plan(job.steps, rng)
+        from esm_lit import geometry
+        poses = self.record[job.index * job.steps:(job.index + 1) * job.steps].copy()
+        return poses, geometry.deltas_from_poses(poses)
+
+
+@functools.lru_cache(maxsize=2)
+def _record(path: str, stamp: tuple[int, int] | None) -> np.ndarray:
+    from esm_lit.config.generate import record_poses
+    return record_poses(path)
 
 
 def laser_spec(d: Any):
@@ -100,25 +171,28 @@ def laser_spec(d: Any):
 
 
 @functools.lru_cache(maxsize=4)
-def _tools(name: str, d_json: str, loop_closure: bool) -> WorldTools:
-    return WorldTools(name, json.loads(d_json), loop_closure)
+def _tools(name: str, d_json: str, loop_closure: bool, stamps: tuple) -> WorldTools:
+    return WorldTools(name, json.loads(d_json), loop_closure, stamps[0])
 
 
-def make_episode(job: EpisodeJob, d: dict, batch_size: int = 256) -> Episode:
-    """Generate one episode (arrays + meta) from the plain-dict dataset settings ``d``."""
+def make_episode(job: EpisodeJob, d: dict, batch_size: int = 256, twod3ds_out: str | None = None) -> Episode:
+    """Generate one episode (arrays + meta) from the plain-dict dataset settings ``d``; with ``twod3ds_out`` (the
+    dataset root) also write it in the 2D3DS layout there (episodes/twod3ds_layout.py) and name it in the meta."""
     from esm_lit.config.generate import map_geometry
     from esm_lit.sim import gt
     from esm_lit.sim.noise import NoiseSpec, measure_egomotion, measured_poses
     from esm_lit.sim.occupancy import grid_frame, occupancy_grid
 
-    tools = _tools(job.world, json.dumps(d, sort_keys=True), job.loop_closure)
+    rec = d["trajectory"].get("record")
+    stamps = (world_stamp(job.world), None if rec is None else _stamp(str(rec)))
+    tools = _tools(job.world, json.dumps(d, sort_keys=True), job.loop_closure, stamps)
     world = tools.world
     rng = np.random.default_rng(job.seed)
-    poses, delta = tools.planner.plan(job.steps, rng)
+    poses, delta = tools.trajectory(job, rng)
     noise = NoiseSpec(**d["noise"])
     delta_m = measure_egomotion(delta, rng, noise)
     pose_m = measured_poses(delta_m, poses[0])
-    T = job.steps
+    T = poses.shape[0]
     H, W = d["sensor"]["image_size"]
     frames = np.empty((T, H, W, 3), np.uint8)
     depth = np.empty((T, H, W), np.float32)
@@ -167,6 +241,15 @@ def make_episode(job: EpisodeJob, d: dict, batch_size: int = 256) -> Episode:
         "noise": dict(d["noise"]),
         "source": {"generator": "esm_lit.episodes.generate", "settings_hash": settings_hash(d)},
     }
+    if tools.record is not None:
+        meta["source"]["record"] = {"path": str(d["trajectory"]["record"]),
+                                    "rows": [job.index * job.steps + 1, job.index * job.steps + T]}
+    if twod3ds_out is not None:
+        from esm_lit.episodes import twod3ds_layout
+        seq = twod3ds_layout.export_episode(twod3ds_out, job.world_folder, job.episode_id, job.index, job.split,
+                                            frames, depth, poses, tools.renderer.intrinsics,
+                                            d["sensor"]["hfov_deg"], d["sensor"]["camera_height"])
+        meta["source"]["twod3ds_sequence"] = seq.relative_to(twod3ds_out).as_posix()
     return Episode(arrays, meta)
 
 
@@ -184,10 +267,10 @@ def _worker_init() -> None:
     numba.set_num_threads(1)
 
 
-def _run_job(args: tuple[EpisodeJob, dict, int]) -> tuple[str, float]:
-    job, d, batch = args
+def _run_job(args: tuple[EpisodeJob, dict, int, str | None]) -> tuple[str, float]:
+    job, d, batch, twod3ds_out = args
     t0 = time.perf_counter()
-    write_episode(make_episode(job, d, batch), job.folder)
+    write_episode(make_episode(job, d, batch, twod3ds_out), job.folder)
     return job.episode_id, time.perf_counter() - t0
 
 
@@ -202,6 +285,7 @@ def plan_jobs(cfg: Any) -> tuple[list[EpisodeJob], dict[str, dict]]:
     jobs: list[EpisodeJob] = []
     worlds: dict[str, dict] = {}
     overrides: dict[str, str] = {}
+    folders: dict[str, str] = {}
     for split in SPLITS:
         for name in d.splits[split]:
             if name in overrides:
@@ -220,9 +304,14 @@ def plan_jobs(cfg: Any) -> tuple[list[EpisodeJob], dict[str, dict]]:
             seeds = [episode_seed(d.seed, name, i) for i in range(n_ep)]
             worlds[name] = {"split": split, "kind": w.kind, "fingerprint": w.fingerprint(), "loop_closure": loop,
                             "episodes": n_ep, "steps": steps, "seeds": seeds}
+            folder = world_folder(name)
+            if folder in folders:
+                raise ValueError(f"dataset.worlds: {name!r} and {folders[folder]!r} share the folder name "
+                                 f"{folder!r}; rename one of them")
+            folders[folder] = name
             for i, sd in enumerate(seeds):
-                eid = f"{_safe(name)}-{i:03d}"
-                jobs.append(EpisodeJob(eid, name, split, sd, int(steps), loop, str(root / split / eid)))
+                eid = f"{folder}-{i:03d}"
+                jobs.append(EpisodeJob(eid, name, split, sd, int(steps), loop, str(root / split / eid), i, folder))
     return jobs, worlds
 
 
@@ -231,13 +320,28 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_")
 
 
-def _is_current(folder: str, shash: str) -> bool:
-    if not is_complete(folder):
+def world_folder(name: str) -> str:
+    """The episode-id prefix / 2D3DS area folder of a world: ``sdf_<file stem>`` for SDF worlds, else ``_safe``."""
+    if name.startswith(SDF_PREFIX):
+        return "sdf_" + _safe(Path(name[len(SDF_PREFIX):]).stem)
+    return _safe(name)
+
+
+def _is_current(job: EpisodeJob, shash: str, fingerprint: str, twod3ds_out: str | None) -> bool:
+    """A complete episode made with these settings in this world (and, for layout=twod3ds, exported)."""
+    if not is_complete(job.folder):
         return False
     try:
-        return read_meta(folder).get("source", {}).get("settings_hash") == shash
+        meta = read_meta(job.folder)
     except Exception:
         return False
+    src = meta.get("source", {})
+    if src.get("settings_hash") != shash or meta.get("world", {}).get("fingerprint") != fingerprint:
+        return False
+    if twod3ds_out is None:
+        return True
+    seq = src.get("twod3ds_sequence")
+    return seq is not None and (Path(twod3ds_out) / seq).is_file()
 
 
 def generate(cfg: Any) -> dict[str, Any]:
@@ -250,9 +354,10 @@ def generate(cfg: Any) -> dict[str, Any]:
     jobs, worlds = plan_jobs(cfg)
     d = OmegaConf.to_container(cfg.dataset, resolve=True)
     shash = settings_hash(d)
-    todo = [j for j in jobs if not _is_current(j.folder, shash)]
+    twod3ds_out = str(cfg.out_dir) if cfg.layout == "twod3ds" else None
+    todo = [j for j in jobs if not _is_current(j, shash, worlds[j.world]["fingerprint"], twod3ds_out)]
     t0 = time.perf_counter()
-    args = [(j, d, int(cfg.batch_size)) for j in todo]
+    args = [(j, d, int(cfg.batch_size), twod3ds_out) for j in todo]
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="episodes", unit="ep",
                disable=not cfg.progress, file=sys.stderr)
     if cfg.workers > 1 and len(todo) > 1:
@@ -277,6 +382,10 @@ def generate(cfg: Any) -> dict[str, Any]:
         "n_episodes": len(jobs), "n_steps": int(sum(j.steps for j in jobs)), "episode_format": FORMAT_VERSION,
     }
     path = write_manifest(cfg.out_dir, manifest)
+    if twod3ds_out is not None:
+        from esm_lit.episodes.twod3ds_layout import write_splits
+        areas = {s: sorted({j.world_folder for j in jobs if j.split == s}) for s in splits}
+        write_splits(cfg.out_dir, areas)
     previews = []
     if cfg.preview:
         from esm_lit.episodes.preview import write_split_previews
