@@ -19,7 +19,15 @@ from omegaconf import MISSING
 
 # --------------------------------------------------------------------------------------------------------- data
 @dataclass
-class EpisodeWindowDataConfig:
+class _SplitsConfig:
+    train_split: Optional[str] = "train"    # manifest split of each stage (None = no such loader)
+    val_split: Optional[str] = "val"
+    test_split: Optional[str] = "test"
+    predict_split: Optional[str] = "test"
+
+
+@dataclass
+class EpisodeWindowDataConfig(_SplitsConfig):
     _target_: str = "data_modules.episode_windows.EpisodeWindowDataModule"
     root: Optional[str] = MISSING    # dataset folder made by `esm-lit generate` (holds manifest.json)
     window: int = 32                 # steps per sample T (1 = per-frame mode); T <= stored window_accum k
@@ -28,14 +36,10 @@ class EpisodeWindowDataConfig:
     seed: int = 0                    # shuffling seed (order = f(seed, epoch))
     egomotion: str = "measured"      # "measured" (delta_measured) or "true" (delta) fed to the model
     image_size: int = 64             # side S of the frames fed to the model, pixels
-    train_split: Optional[str] = "train"
-    val_split: Optional[str] = "val"
-    test_split: Optional[str] = "test"
-    predict_split: Optional[str] = "test"
 
 
 @dataclass
-class TripletDataConfig:
+class TripletDataConfig(_SplitsConfig):
     _target_: str = "data_modules.triplets.TripletDataModule"
     root: Optional[str] = MISSING
     r_pos: float = 1.0               # positives within r_pos metres of the anchor (any heading)
@@ -48,10 +52,6 @@ class TripletDataConfig:
     image_size: int = 64
     num_workers: int = 0
     seed: int = 0
-    train_split: Optional[str] = "train"
-    val_split: Optional[str] = "val"
-    test_split: Optional[str] = "test"
-    predict_split: Optional[str] = "test"
 
 
 @dataclass
