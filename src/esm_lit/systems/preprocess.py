@@ -1,14 +1,15 @@
 """Camera frames as the networks see them: uint8 RGB -> float32 (3, S, S) in [-1, 1] (paper Sec. III-F).
 
-The DataModules' rule (``data_modules._common.frames_to_tensor``: cv2.INTER_AREA when the stored size differs),
-wrapped for the code paths that receive raw frames one at a time: the streaming API and the loop-closure describers.
+The DataModules' rule (cv2.INTER_AREA when the stored size differs, then x / 127.5 - 1), for the code paths that
+receive raw frames one at a time: the streaming API and the loop-closure describers. It is kept here rather than
+imported from ``data_modules`` so that inference never imports Lightning; tests/systems/test_preprocess.py checks
+that both give identical tensors.
 """
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import torch
-
-from data_modules._common import frames_to_tensor
 
 
 def frames_to_network(frames: np.ndarray | torch.Tensor, image_size: int) -> torch.Tensor:
@@ -24,7 +25,10 @@ def frames_to_network(frames: np.ndarray | torch.Tensor, image_size: int) -> tor
     if a.dtype != np.uint8 or a.shape[-1] != 3 or a.ndim not in (3, 4):
         raise ValueError(f"frames must be uint8 (H, W, 3) or (B, H, W, 3) RGB; got {a.dtype} {a.shape}")
     single = a.ndim == 3
-    t = frames_to_tensor(a[None] if single else a, image_size)
+    a = a[None] if single else a
+    if a.shape[1:3] != (image_size, image_size):
+        a = np.stack([cv2.resize(f, (image_size, image_size), interpolation=cv2.INTER_AREA) for f in a])
+    t = torch.from_numpy(np.ascontiguousarray(a)).permute(0, 3, 1, 2).float().div_(127.5).sub_(1.0)
     return t[0] if single else t
 
 
