@@ -156,3 +156,45 @@ def test_accumulated_map_contains_warped_previous_map():
     # the current map (window 1) is inside the accumulated map, which only grows over a window's first k steps
     cur = gt.egocentric_maps(polys, poses, gt.sliding_windows(T, 1), steps, SIZE, EXTENT, SS)
     assert (cur <= acc + 1e-6).all()
+
+
+def _star(rng, n, centre, r_lo, r_hi):
+    """A random star-shaped (generally non-convex) polygon: (n, 2)."""
+    a = np.sort(rng.uniform(0, 2 * np.pi, n))
+    r = rng.uniform(r_lo, r_hi, n)
+    return centre + np.column_stack([r * np.cos(a), r * np.sin(a)])
+
+
+@pytest.mark.parametrize("size, extent, ss", [(32, 7.68, 8), (9, 3.0, 8), (20, 5.0, 3), (100, 7.68, 1)])
+def test_union_fraction_matches_point_in_polygon(size, extent, ss):
+    """Random star polygons (some beyond the map, one covering it, one outside it) against matplotlib's
+    point-in-polygon at every sub-cell centre: word-multiple and ragged rows, the byte-count and generic paths."""
+    rng = np.random.default_rng(size * 10 + ss)
+    n_v, P, T = 23, 12, 9
+    verts = np.stack([_star(rng, n_v, rng.uniform(-3, 3, 2), 0.2, rng.uniform(0.5, 4.0)) for _ in range(P)])
+    verts[0] = _star(rng, n_v, np.zeros(2), 30.0, 40.0)                  # covers every map
+    verts[1] = _star(rng, n_v, np.array([60.0, 0.0]), 1.0, 2.0)           # outside every map
+    nverts = rng.integers(3, n_v + 1, P)
+    nverts[:2] = n_v
+    poses = np.column_stack([rng.uniform(-1, 1, (T, 2)), rng.uniform(-np.pi, np.pi, T)])
+    lo = rng.integers(1, P - 3, T)
+    windows = np.stack([lo, lo + rng.integers(1, 4, T)], axis=1)
+    windows[0] = (0, 1)
+    windows[1] = (1, 2)
+    A = geo.world_to_map_affine(poses, size, extent / size, ss)
+    got = gt.union_fraction(verts, windows, A, (size, size), ss, nverts)
+    sub = extent / size / ss
+    for t in range(T):
+        centres = geo.agent_to_world(poses[t], geo.cell_centres_agent(size * ss, sub)).reshape(-1, 2)
+        inside = np.zeros(len(centres), bool)
+        for p in range(*windows[t]):
+            inside |= MplPath(verts[p, :nverts[p]]).contains_points(centres)
+        oracle = geo.block_mean(inside.reshape(size * ss, size * ss).astype(np.float64), ss)
+        np.testing.assert_allclose(got[t], oracle, atol=1e-6, err_msg=f"target {t}")
+    assert (got[0] == 1).all() and (got[1] == 0).all()
+    # the serial kernel (one target per call) and the threaded one (all targets) agree bit for bit
+    one = np.concatenate([gt.union_fraction(verts, windows[t:t + 1], A[t:t + 1], (size, size), ss, nverts)
+                          for t in range(T)])
+    many = gt.union_fraction(verts, np.tile(windows, (8, 1)), np.tile(A, (8, 1, 1)), (size, size), ss, nverts)
+    np.testing.assert_array_equal(one, got)
+    np.testing.assert_array_equal(many, np.tile(got, (8, 1, 1)))

@@ -8,8 +8,9 @@ polygon of any scan of the window, and the cell value is the mean over its sub-c
 definition). 0 = unknown or occupied, 1 = all seen free; episodes store it x255 as uint8.
 
 Accumulated maps are computed exactly from the scans (every scan polygon of the window is transformed into the
-current frame and rasterised there), never by resampling earlier maps. The rasteriser is a numba scan-line filler
-that ORs each polygon's spans into a per-row bitset, then counts bits per cell (``union_fraction``).
+current frame and rasterised there), never by resampling earlier maps. The rasteriser is a numba even-odd filler
+that XORs each polygon's edge crossings into a per-row toggle bitset, ORs the resulting inside masks into the
+per-row bitset of the union, then counts bits per cell (``union_fraction``).
 
 ``free_fraction_map`` is the entry point for other sensors (e.g. scans derived from depth images): any poses,
 ray angles and ranges.
@@ -116,40 +117,33 @@ def _span_mask(b0, b1):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _fill_polygons(verts, nverts, p_lo, p_hi, A, n_rows, n_cols, bits):  # pragma: no cover - compiled
-    """OR the sub-cells whose centres lie inside polygons p_lo..p_hi-1 (transformed by A) into ``bits``."""
-    cnt = np.zeros(n_rows + 1, dtype=np.int64)
+def _fill_polygons(verts, nverts, p_lo, p_hi, A, n_rows, n_cols, bits, tog, xs, ys):  # pragma: no cover
+    """OR the sub-cells whose centres lie inside polygons p_lo..p_hi-1 (transformed by A) into ``bits``.
+
+    Even-odd fill by toggles: each edge crossing of row j (centre j + 0.5) at abscissa x flips columns
+    ``c >= ceil(x - 0.5)`` (XOR of a one-word mask into ``tog``, cost per crossing, not per span); a prefix pass
+    over the row's words then turns toggles into the inside mask. A sub-cell (c, j) is inside iff an odd number of
+    crossings lie left of its centre: the same sets as sorting the crossings and filling spans between pairs.
+    ``tog`` (n_rows, n_words) must be zero and is left zero; ``xs``, ``ys`` hold >= max(nverts) floats.
+    """
+    nw = bits.shape[1]
+    tail = _ALL >> np.uint64(nw * 64 - n_cols)          # valid bits of the last word
     for p in range(p_lo, p_hi):
         nv = nverts[p]
-        xs = np.empty(nv)
-        ys = np.empty(nv)
+        xmin, xmax, ymin, ymax = np.inf, -np.inf, np.inf, -np.inf
         for i in range(nv):
             wx, wy = verts[p, i, 0], verts[p, i, 1]
-            xs[i] = A[0, 0] * wx + A[0, 1] * wy + A[0, 2]
-            ys[i] = A[1, 0] * wx + A[1, 1] * wy + A[1, 2]
-        jmin, jmax = n_rows, -1                          # rows spanned (row centres j + 0.5 in [ylo, yhi))
-        for i in range(nv):
-            y0, y1 = ys[i], ys[i + 1 if i + 1 < nv else 0]
-            ylo, yhi = (y0, y1) if y0 < y1 else (y1, y0)
-            jmin = min(jmin, max(int(math.ceil(ylo - 0.5)), 0))
-            jmax = max(jmax, min(int(math.ceil(yhi - 0.5)) - 1, n_rows - 1))
-        if jmax < jmin:
+            x = A[0, 0] * wx + A[0, 1] * wy + A[0, 2]
+            y = A[1, 0] * wx + A[1, 1] * wy + A[1, 2]
+            xs[i] = x
+            ys[i] = y
+            xmin, xmax, ymin, ymax = min(xmin, x), max(xmax, x), min(ymin, y), max(ymax, y)
+        # cull polygons that hold no sub-cell centre of the grid (rows/cols whose centre is in [lo, hi))
+        if (math.ceil(ymax - 0.5) - 1 < 0 or math.ceil(ymin - 0.5) > n_rows - 1
+                or math.ceil(xmax - 0.5) - 1 < 0 or math.ceil(xmin - 0.5) > n_cols - 1):
             continue
-        cnt[jmin:jmax + 2] = 0
-        for i in range(nv):                              # crossings per row -> offsets
-            y0, y1 = ys[i], ys[i + 1 if i + 1 < nv else 0]
-            if y0 == y1:
-                continue
-            ylo, yhi = (y0, y1) if y0 < y1 else (y1, y0)
-            j0 = max(int(math.ceil(ylo - 0.5)), 0)
-            j1 = min(int(math.ceil(yhi - 0.5)) - 1, n_rows - 1)
-            for j in range(j0, j1 + 1):
-                cnt[j + 1] += 1
-        for j in range(jmin, jmax + 1):
-            cnt[j + 1] += cnt[j]
-        xb = np.empty(cnt[jmax + 1])
-        fill = cnt[jmin:jmax + 1].copy()
-        for i in range(nv):                              # crossing abscissae, bucketed by row
+        jmin, jmax = n_rows, -1
+        for i in range(nv):
             i2 = i + 1 if i + 1 < nv else 0
             x0, y0, x1, y1 = xs[i], ys[i], xs[i2], ys[i2]
             if y0 == y1:
@@ -157,70 +151,98 @@ def _fill_polygons(verts, nverts, p_lo, p_hi, A, n_rows, n_cols, bits):  # pragm
             ylo, yhi = (y0, y1) if y0 < y1 else (y1, y0)
             j0 = max(int(math.ceil(ylo - 0.5)), 0)
             j1 = min(int(math.ceil(yhi - 0.5)) - 1, n_rows - 1)
+            if j1 < j0:
+                continue
+            jmin = min(jmin, j0)
+            jmax = max(jmax, j1)
             g = (x1 - x0) / (y1 - y0)
             for j in range(j0, j1 + 1):
-                xb[fill[j - jmin]] = x0 + (j + 0.5 - y0) * g
-                fill[j - jmin] += 1
+                c = int(math.ceil(x0 + (j + 0.5 - y0) * g - 0.5))
+                if c < n_cols:
+                    if c < 0:
+                        c = 0
+                    tog[j, c >> 6] ^= _ALL << np.uint64(c & 63)
+        # words that can hold a toggle: the polygon's column range (outside it the state is 0 at a row's ends)
+        # (one column of slack each side: a crossing may round one ulp past the vertex range)
+        w_lo = max(int(math.ceil(xmin - 0.5)) - 1, 0) >> 6
+        w_hi = min(int(math.ceil(xmax - 0.5)) + 1, n_cols - 1) >> 6
         for j in range(jmin, jmax + 1):
-            a, b = cnt[j], cnt[j + 1]
-            if b - a < 2:
-                continue
-            for q in range(a + 1, b):                            # insertion sort: few crossings per row
-                v = xb[q]
-                r = q - 1
-                while r >= a and xb[r] > v:
-                    xb[r + 1] = xb[r]
-                    r -= 1
-                xb[r + 1] = v
-            for q in range(a, b - 1, 2):                         # even-odd spans; centres c + 0.5 in [x0, x1)
-                c0 = max(int(math.ceil(xb[q] - 0.5)), 0)
-                c1 = min(int(math.ceil(xb[q + 1] - 0.5)) - 1, n_cols - 1)
-                if c1 < c0:
-                    continue
-                w0, w1 = c0 >> 6, c1 >> 6
-                if w0 == w1:
-                    bits[j, w0] |= _span_mask(c0 & 63, c1 & 63)
-                else:
-                    bits[j, w0] |= _span_mask(c0 & 63, 63)
-                    for w in range(w0 + 1, w1):
-                        bits[j, w] = _ALL
-                    bits[j, w1] |= _span_mask(0, c1 & 63)
+            state = np.uint64(0)
+            for w in range(w_lo, w_hi + 1):
+                m = tog[j, w] ^ state
+                tog[j, w] = 0
+                if m != 0:
+                    bits[j, w] |= m if w < nw - 1 else m & tail
+                state = _ALL if (m >> np.uint64(63)) != 0 else np.uint64(0)
+
+
+_BYTE_LO = np.uint64(0x5555555555555555)
+_BYTE_2 = np.uint64(0x3333333333333333)
+_BYTE_4 = np.uint64(0x0F0F0F0F0F0F0F0F)
 
 
 @numba.njit(cache=True)
 def _count_cells(bits, ss, n_cells_r, n_cells_c, out):  # pragma: no cover - compiled
     n_cols = n_cells_c * ss
-    for j in range(bits.shape[0]):
-        r = j // ss
-        for w in range(bits.shape[1]):
-            word = bits[j, w]
-            if word == 0:
-                continue
-            b_lo = w * 64
-            b_hi = min(b_lo + 63, n_cols - 1)
-            for c in range(b_lo // ss, b_hi // ss + 1):
-                b0 = max(c * ss, b_lo) - b_lo
-                b1 = min(c * ss + ss - 1, b_hi) - b_lo
-                if word == _ALL:
-                    out[r, c] += b1 - b0 + 1
-                else:
-                    out[r, c] += _popcount(word & _span_mask(b0, b1))
+    if ss == 8 and n_cols % 64 == 0:
+        # one cell = one byte of a word: per-byte popcounts summed over the cell's 8 rows (<= 64 fits a byte)
+        for r in range(n_cells_r):
+            for w in range(bits.shape[1]):
+                acc = np.uint64(0)
+                for j in range(r * 8, r * 8 + 8):
+                    x = bits[j, w]
+                    if x != 0:
+                        x = x - ((x >> np.uint64(1)) & _BYTE_LO)
+                        x = (x & _BYTE_2) + ((x >> np.uint64(2)) & _BYTE_2)
+                        acc += (x + (x >> np.uint64(4))) & _BYTE_4
+                if acc != 0:
+                    for b in range(8):
+                        out[r, w * 8 + b] = (acc >> np.uint64(8 * b)) & np.uint64(0xFF)
+    else:
+        for j in range(bits.shape[0]):
+            r = j // ss
+            for w in range(bits.shape[1]):
+                word = bits[j, w]
+                if word == 0:
+                    continue
+                b_lo = w * 64
+                b_hi = min(b_lo + 63, n_cols - 1)
+                for c in range(b_lo // ss, b_hi // ss + 1):
+                    b0 = max(c * ss, b_lo) - b_lo
+                    b1 = min(c * ss + ss - 1, b_hi) - b_lo
+                    if word == _ALL:
+                        out[r, c] += b1 - b0 + 1
+                    else:
+                        out[r, c] += _popcount(word & _span_mask(b0, b1))
     inv = 1.0 / (ss * ss)
     for r in range(n_cells_r):
         for c in range(n_cells_c):
             out[r, c] *= inv
 
 
-@numba.njit(cache=True, parallel=True)
-def _union_kernel(verts, nverts, windows, affines, n_cells_r, n_cells_c, ss, out):  # pragma: no cover
-    T = windows.shape[0]
+@numba.njit(cache=True)
+def _union_range(verts, nverts, windows, affines, t0, t1, n_cells_r, n_cells_c, ss, out):  # pragma: no cover
+    """Targets t0..t1-1, one after the other, with buffers allocated once."""
     n_rows = n_cells_r * ss
     n_cols = n_cells_c * ss
     nw = (n_cols + 63) // 64
-    for t in numba.prange(T):
-        bits = np.zeros((n_rows, nw), dtype=np.uint64)
-        _fill_polygons(verts, nverts, windows[t, 0], windows[t, 1], affines[t], n_rows, n_cols, bits)
+    bits = np.empty((n_rows, nw), dtype=np.uint64)
+    tog = np.zeros((n_rows, nw), dtype=np.uint64)
+    nv = max(1, verts.shape[1])
+    xs = np.empty(nv)
+    ys = np.empty(nv)
+    for t in range(t0, t1):
+        bits[:] = 0
+        _fill_polygons(verts, nverts, windows[t, 0], windows[t, 1], affines[t], n_rows, n_cols, bits, tog, xs, ys)
         _count_cells(bits, ss, n_cells_r, n_cells_c, out[t])
+
+
+@numba.njit(cache=True, parallel=True)
+def _union_parallel(verts, nverts, windows, affines, n_chunks, n_cells_r, n_cells_c, ss, out):  # pragma: no cover
+    T = windows.shape[0]
+    for i in numba.prange(n_chunks):
+        _union_range(verts, nverts, windows, affines, i * T // n_chunks, (i + 1) * T // n_chunks, n_cells_r,
+                     n_cells_c, ss, out)
 
 
 def union_fraction(verts: np.ndarray, windows: np.ndarray, affines: np.ndarray, shape: tuple[int, int],
@@ -241,9 +263,19 @@ def union_fraction(verts: np.ndarray, windows: np.ndarray, affines: np.ndarray, 
     affines = np.ascontiguousarray(affines, dtype=np.float64).reshape(-1, 2, 3)
     if affines.shape[0] != windows.shape[0]:
         raise ValueError(f"union_fraction: {affines.shape[0]} affines for {windows.shape[0]} windows")
-    out = np.zeros((windows.shape[0], int(shape[0]), int(shape[1])), dtype=np.float32)
-    _union_kernel(verts, np.ascontiguousarray(nverts, dtype=np.int64), windows, affines, int(shape[0]),
-                  int(shape[1]), int(supersample), out)
+    T = windows.shape[0]
+    out = np.zeros((T, int(shape[0]), int(shape[1])), dtype=np.float32)
+    nverts = np.ascontiguousarray(nverts, dtype=np.int64)
+    threads = numba.get_num_threads()
+    if T < 2 * threads or threads == 1:      # a serial kernel: no thread-pool launch for one agent / one frame
+        _union_range(verts, nverts, windows, affines, 0, T, int(shape[0]), int(shape[1]), int(supersample), out)
+    else:                                    # a few contiguous chunks per thread (buffers allocated per chunk)
+        previous = numba.set_parallel_chunksize(1)     # chunks handed out dynamically: a busy core delays
+        try:                                           # only the chunk it holds
+            _union_parallel(verts, nverts, windows, affines, min(T, 16 * threads), int(shape[0]), int(shape[1]),
+                            int(supersample), out)
+        finally:
+            numba.set_parallel_chunksize(previous)
     return out
 
 
