@@ -6,6 +6,9 @@
 * ``gt_frames_per_s``: the laser ground truth alone (scan + current + accumulated map), batched.
 * ``miniworld_ratio``: ``frames_per_s`` / Gym-MiniWorld's 64x64 ``MiniWorld-Maze-v0`` step rate measured in the same
   run (headless: pyglet headless + EGL). A string "skipped: <reason>" when MiniWorld cannot run here.
+* ``threading``: numba's threading layer and OMP_WAIT_POLICY. On a shared machine, OpenMP's default active wait
+  (idle pool threads spin) can quantise every numba call to ~8 ms; ``OMP_WAIT_POLICY=PASSIVE`` (set before Python
+  starts) or ``NUMBA_THREADING_LAYER=workqueue`` avoids it (single-agent rate ~14x on the 2-core dev machine).
 Targets on a 2-core machine: >= 10,000 frames/s batched and >= 20x MiniWorld.
 """
 from __future__ import annotations
@@ -117,6 +120,9 @@ def run(args: Any) -> dict[str, float | str]:
         "gt_frames_per_s": _rate(gt_only, T, min_s),
         "frames_per_s_single": _rate(single, n_single, min_s),
     }
+    import numba
+    out["threading"] = (f"{numba.threading_layer()} x{numba.get_num_threads()}, "
+                        f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', 'unset')}")
     mw = _miniworld_rate(min_s)
     if isinstance(mw, str):
         print(f"# bench sim: MiniWorld {mw}", file=sys.stderr)
