@@ -7,7 +7,13 @@ is instant.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
+
+# Idle OpenMP threads sleep instead of spinning. On a shared or oversubscribed CPU, libgomp's default active wait
+# makes every numba/torch parallel call pay milliseconds (measured: a 20 us laser scan took 8 ms at load 2 on
+# 2 cores). Must be set before torch or numba load; export OMP_WAIT_POLICY=ACTIVE to restore the default.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 #: name -> (module implementing ``main(argv)``, one-line description)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -16,6 +22,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "validate": ("esm_lit.run.validate", "validate a checkpoint: esm-lit validate experiment=NAME ckpt_path=..."),
     "test": ("esm_lit.run.test", "test a checkpoint: esm-lit test experiment=NAME ckpt_path=..."),
     "predict": ("esm_lit.run.predict", "predict with a checkpoint: esm-lit predict experiment=NAME ckpt_path=..."),
+    "reproduce": ("esm_lit.reproduce.pipeline", "the whole paper: esm-lit reproduce [preset=quick|paper] [out_dir=PATH]"),
     "bench": ("esm_lit.bench", "measure speed figures: esm-lit bench [sim ...] [--json PATH]"),
 }
 

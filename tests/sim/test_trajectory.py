@@ -87,3 +87,19 @@ def test_noise_statistics():
     assert np.linalg.norm(pm[-1, :2] - truth[-1, :2]) > 0.05
     with pytest.raises(ValueError, match="noise.sigma"):
         NoiseSpec(sigma=-0.1)
+
+
+@pytest.mark.timeout(120)
+def test_return_home_route_that_arrives_early_still_advances():
+    """Regression: a 1,600-step return-home route in maze2_digits reached the home area with steps to spare and
+    then looped forever (the goal was within reach, so driving made no step). Every step must be planned."""
+    from esm_lit.episodes.generate import episode_seed
+    from esm_lit.sim.presets import get_world
+
+    world = get_world("maze2_digits")
+    planner = Planner(world, TrajectorySpec(return_home=True, random_start=False))
+    rng = np.random.default_rng(episode_seed(0, "maze2_digits", 0))
+    poses, delta = planner.plan(1600, rng)
+    assert poses.shape == (1600, 3)
+    geo.check_egomotion_limits(delta)
+    assert np.linalg.norm(poses[-1, :2] - np.asarray(world.start_pose[:2])) < 1.5

@@ -202,7 +202,13 @@ class Planner:
                 goal = int(rng.choice(cand))
             path = _smooth(g.path(pred, goal), spacing=s.cell * 2)
             speed = s.max_step_m * rng.uniform(s.min_speed_frac, 1.0)
+            t_before = t
             t, pose = self._drive(path, pose, deltas, t, speed, max_turn, stop, visited)
+            if t == t_before:                                       # goal already within reach: turn in place
+                deltas[t] = (0.0, 0.0, max_turn)                     # so the loop always advances
+                pose = geo.compose(pose, deltas[t])
+                visited.append(pose[:2].copy())
+                t += 1
         poses = geo.integrate(deltas, start=start)
         return poses, deltas
 

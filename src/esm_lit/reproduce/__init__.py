@@ -1,0 +1,1 @@
+"""``esm-lit reproduce``: the whole paper as one resumable pipeline, and its report."""

@@ -1,0 +1,85 @@
+"""Presets of ``esm-lit reproduce``: dataset sizes, training budgets and evaluation steps.
+
+``quick`` runs the whole paper on a 2-core CPU in about 15 minutes (small data, few epochs, 32x32 frames for the
+CNNs); ``paper`` is the full-size run for a GPU (the paper's 64x64 inputs, long trainings, t = 448 and 1,580).
+Every value is a Hydra override of the stage's own config, so a user can copy any stage's command from the report.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class ReproducePreset:
+    """One preset. Dataset overrides go to ``esm-lit generate``; stage overrides to ``esm-lit fit``/``test``."""
+
+    name: str
+    # datasets: name -> generate overrides (out_dir is added by the pipeline)
+    datasets: dict[str, list[str]]
+    # per training stage: extra fit overrides
+    stages: dict[str, list[str]]
+    # per evaluation: extra test overrides
+    evals: dict[str, list[str]] = field(default_factory=dict)
+    image_size: int = 64
+    seed: int = 0
+
+
+_MAZES = "[maze1,maze2,maze3,maze4,maze5,maze6,maze7,maze8]"
+_INDOOR = "[indoor1,indoor2,indoor3,indoor4,indoor5,indoor6]"
+_DIGITS = "[maze1_digits,maze2_digits,maze3_digits,maze4_digits,maze5_digits,maze6_digits,maze7_digits,maze8_digits]"
+_LONG = "[maze1_digits,maze2_digits,maze5_digits,maze6_digits]"
+
+QUICK = ReproducePreset(
+    name="quick",
+    image_size=32,
+    datasets={
+        "maze": ["dataset=quick", f"dataset.worlds={_MAZES}", "dataset.loop_closure_worlds=[]",
+                 "dataset.episodes_per_world=2", "dataset.steps=320"],
+        "indoor": ["dataset=quick", f"dataset.worlds={_INDOOR}", "dataset.loop_closure_worlds=[]",
+                   "dataset.episodes_per_world=1", "dataset.steps=256"],
+        "maze_digits": ["dataset=loop_closure", f"dataset.loop_closure_worlds={_DIGITS}",
+                        "dataset.loop_closure_episodes=1", "dataset.loop_closure_steps=512"],
+        "maze_long": ["dataset=long", "dataset.worlds=[]", f"dataset.loop_closure_worlds={_LONG}",
+                      "dataset.loop_closure_episodes=1", "dataset.loop_closure_steps=1600",
+                      "dataset.maps.window_stride=0"],
+    },
+    stages={
+        "pretrain_bvu": ["trainer.max_epochs=6", "data.batch_size=64", "model.mapper=small"],
+        "pretrain_biclassi": ["trainer.max_epochs=6", "data.batch_size=64", "model.mapper=biclassi"],
+        "train_bvu": ["trainer.max_epochs=3", "data.batch_size=8", "model.mapper=small", "model.tbptt_k=8"],
+        "pretrain_pu": ["trainer.max_epochs=4", "data.batch_size=32", "model.place_net=small"],
+        "pretrain_corrector": ["trainer.max_epochs=2"],
+        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small"],
+    },
+)
+
+PAPER = ReproducePreset(
+    name="paper",
+    image_size=64,
+    datasets={
+        "maze": ["dataset=paper", f"dataset.worlds={_MAZES}", "dataset.loop_closure_worlds=[]"],
+        "indoor": ["dataset=paper", f"dataset.worlds={_INDOOR}", "dataset.loop_closure_worlds=[]"],
+        "maze_digits": ["dataset=loop_closure", f"dataset.loop_closure_worlds={_DIGITS}",
+                        "dataset.loop_closure_episodes=4"],
+        "maze_long": ["dataset=long", "dataset.worlds=[]", f"dataset.loop_closure_worlds={_LONG}",
+                      "dataset.loop_closure_episodes=2", "dataset.loop_closure_steps=2000"],
+    },
+    stages={
+        "pretrain_bvu": ["trainer.max_epochs=30", "model.mapper=paper"],
+        "pretrain_biclassi": ["trainer.max_epochs=30", "model.mapper=biclassi"],
+        "train_bvu": ["trainer.max_epochs=20", "model.mapper=paper"],
+        "pretrain_pu": ["trainer.max_epochs=15", "model.place_net=paper"],
+        "pretrain_corrector": ["trainer.max_epochs=10"],
+        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=paper", "model.place_net=paper"],
+    },
+)
+
+PRESETS: dict[str, ReproducePreset] = {"quick": QUICK, "paper": PAPER}
+
+
+def get_preset(name: str) -> ReproducePreset:
+    """The named preset; ValueError naming the key ``preset`` for an unknown one."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"preset={name!r} is unknown; choose one of {sorted(PRESETS)}") from None

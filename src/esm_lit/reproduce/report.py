@@ -1,0 +1,167 @@
+"""The report of ``esm-lit reproduce``: ``report.md`` and ``report.html`` beside the run's ``stages.json``.
+
+It lists every stage (the exact command, its time and status), then for each paper result the figures (PNG) and
+tables (Markdown/CSV) the evaluation wrote, our numbers beside the paper's, and the commit, seeds and budget.
+"""
+from __future__ import annotations
+
+import html
+import os
+import platform
+import re
+from pathlib import Path
+from typing import Any
+
+#: The paper's (and the authors' released) numbers that our evaluations sit beside.
+PAPER_NUMBERS: dict[str, dict[str, Any]] = {
+    "fig5_mazes": {"title": "Figure 5, mazes, t = 32 (authors' DataForPlot)",
+                   "rows": [("ESMN", 0.0371, 0.8554, 1.3164), ("BiClassi", 0.0649, 0.7104, 0.4618),
+                            ("Chance", 0.3206, -0.0001, 0.7131)]},
+    "fig5_indoor": {"title": "Figure 5, indoor (2D3DS area 5), t = 32",
+                    "rows": [("ESMN", 0.0528, 0.7286, 0.8216), ("BiClassi", 0.0619, 0.5883, 0.2516),
+                             ("Chance", 0.3206, -0.0001, 0.7131)]},
+    "table1_448": {"title": "Table I, t = 448", "rows": [("3D-CNN", 0.09, 0.50, 0.15), ("LSTM Direct", 0.09, 0.48, 0.19),
+                                                     ("HDU+BVU", 0.06, 0.67, 0.28), ("ESMN", 0.04, 0.81, 0.36)]},
+    "table1_1580": {"title": "Table I, t = 1580", "rows": [("3D-CNN", None, None, None),
+                                                       ("LSTM Direct", 0.24, 0.49, 0.23),
+                                                       ("HDU+BVU", 0.06, 0.83, 0.58), ("ESMN", 0.04, 0.91, 0.72)]},
+    "fig6": {"title": "Figure 6c, world 16 (authors' files): AUC-PR / precision at recall 1",
+             "rows": [("ESMN", 0.995, 0.918, None), ("BoW", 0.952, 0.683, None), ("Pixelwise", 0.814, 0.156, None)]},
+}
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, float):
+        return f"{v:.4f}" if abs(v) < 1000 else f"{v:.0f}"
+    return str(v)
+
+
+def _md_table(header: list[str], rows: list[list[Any]]) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(_fmt(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def _artifacts(run_dir: Path) -> tuple[list[Path], list[Path]]:
+    """PNG figures and Markdown tables an evaluation wrote anywhere under its run folder (not logger internals)."""
+    if not run_dir.is_dir():
+        return [], []
+    skip = ("wandb", "tensorboard", "csv", "checkpoints", ".hydra")
+    pngs, mds = [], []
+    for p in sorted(run_dir.rglob("*")):
+        if any(part in skip for part in p.relative_to(run_dir).parts[:-1]):
+            continue
+        if p.suffix == ".png":
+            pngs.append(p)
+        elif p.suffix == ".md":
+            mds.append(p)
+    return pngs, mds
+
+
+def build_markdown(ctx: Any) -> str:
+    import torch
+
+    meta = ctx.results.get("_meta", {})
+    stages = {k: v for k, v in ctx.results.items() if not k.startswith("_")}
+    total = sum(float(v.get("seconds", 0.0)) for v in stages.values())
+    lines = [f"# esm_lit reproduce — preset `{meta.get('preset')}`", "",
+             f"Commit `{meta.get('commit')}`, seed {meta.get('seed')}, Python {meta.get('python')}, "
+             f"torch {torch.__version__}, {os.cpu_count()} CPU cores ({platform.machine()}), "
+             f"CUDA {'yes' if torch.cuda.is_available() else 'no'}. Stage time in total: {total / 60:.1f} min "
+             f"(this invocation: {float(meta.get('last_run_seconds', 0.0)) / 60:.1f} min).", "",
+             "Every stage is a plain `esm-lit` command; copy one to rerun or change it.", "", "## Stages", ""]
+    rows = []
+    for name, v in stages.items():
+        cmd = " ".join(v.get("argv", []))
+        rows.append([name, v.get("status"), f"{float(v.get('seconds', 0.0)):.0f}",
+                     f"`{cmd}`" if cmd else v.get("reason", v.get("error", ""))])
+    lines += [_md_table(["stage", "status", "seconds", "command / reason"], rows), ""]
+    failed = {k: v for k, v in stages.items() if v.get("status") == "failed"}
+    if failed:
+        lines += ["### Failures", ""] + [f"- **{k}**: {v.get('error')}" for k, v in failed.items()] + [""]
+    for name, v in stages.items():
+        if v.get("status") != "ok" or not name.startswith("eval_"):
+            continue
+        res = v.get("result", {})
+        lines += [f"## {res.get('title', name)}", ""]
+        key = name[len("eval_"):]
+        for pkey, ref in PAPER_NUMBERS.items():
+            if pkey == key or pkey.startswith(key + "_"):
+                lines += [f"Paper: {ref['title']}", "",
+                          _md_table(["model", "MSE / AUC", "Cor / P@R=1", "MI"], [list(r) for r in ref["rows"]]), ""]
+        metrics = res.get("metrics", {})
+        if metrics:
+            lines += ["Ours:", "", _md_table(["metric", "value"], [[k, metrics[k]] for k in sorted(metrics)]), ""]
+        run_dir = Path(res.get("run_dir", ""))
+        pngs, mds = _artifacts(run_dir)
+        for md in mds:
+            lines += [f"**{md.stem}** ({md.relative_to(ctx.out) if md.is_relative_to(ctx.out) else md})", "",
+                      md.read_text().strip(), ""]
+        for png in pngs:
+            rel = os.path.relpath(png, ctx.out)
+            lines += [f"![{png.stem}]({rel})", ""]
+    return "\n".join(lines) + "\n"
+
+
+_IMG = re.compile(r"!\[([^\]]*)\]\(([^)]+)\)")
+_CODE = re.compile(r"`([^`]+)`")
+_BOLD = re.compile(r"\*\*([^*]+)\*\*")
+
+
+def _inline(s: str) -> str:
+    s = html.escape(s)
+    s = _CODE.sub(r"<code>\1</code>", s)
+    return _BOLD.sub(r"<b>\1</b>", s)
+
+
+def markdown_to_html(md: str, title: str) -> str:
+    """The subset of Markdown the report uses: headers, tables, images, lists, inline code and bold."""
+    out = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>"
+           "body{font-family:sans-serif;max-width:1200px;margin:2em auto}table{border-collapse:collapse;margin:1em 0}"
+           "td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}img{max-width:100%}code{font-size:12px}"
+           "</style></head><body>"]
+    table: list[list[str]] = []
+
+    def flush() -> None:
+        if table:
+            out.append("<table>")
+            for i, row in enumerate(table):
+                tag = "th" if i == 0 else "td"
+                out.append("<tr>" + "".join(f"<{tag}>{_inline(c)}</{tag}>" for c in row) + "</tr>")
+            out.append("</table>")
+            table.clear()
+
+    for line in md.splitlines():
+        s = line.strip()
+        if s.startswith("|"):
+            cells = [c.strip() for c in s.strip("|").split("|")]
+            if not all(re.fullmatch(r":?-+:?", c) for c in cells if c):
+                table.append(cells)
+            continue
+        flush()
+        m = _IMG.fullmatch(s)
+        if m:
+            out.append(f"<p><img alt='{html.escape(m.group(1))}' src='{html.escape(m.group(2))}'></p>")
+        elif s.startswith("#"):
+            level = len(s) - len(s.lstrip("#"))
+            out.append(f"<h{level}>{_inline(s[level:].strip())}</h{level}>")
+        elif s.startswith("- "):
+            out.append(f"<li>{_inline(s[2:])}</li>")
+        elif s:
+            out.append(f"<p>{_inline(s)}</p>")
+    flush()
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+def write_report(ctx: Any) -> Path:
+    """Write report.md and report.html atomically into the reproduce folder; returns the .md path."""
+    md = build_markdown(ctx)
+    path = ctx.out / "report.md"
+    for p, text in ((path, md), (path.with_suffix(".html"), markdown_to_html(md, "esm_lit reproduce"))):
+        tmp = p.with_suffix(p.suffix + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(p)
+    return path
