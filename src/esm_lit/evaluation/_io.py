@@ -1,0 +1,70 @@
+"""Writing evaluation outputs into a run folder: tables as CSV + Markdown, figures as PNG (atomically), and
+logging them through ``run.logging_utils`` when a Trainer or loggers are given."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import uuid
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+
+def _atomic_write(path: Path, data: bytes) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+    os.replace(tmp, path)
+    return path
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.4f}" if isinstance(v, float) else str(v)
+
+
+def write_table(out_dir: str | os.PathLike, name: str, columns: Sequence[str], rows: Iterable[Sequence[Any]],
+                loggers: Any = None, title: str | None = None) -> dict[str, Path]:
+    """``<out_dir>/<name>.csv`` and ``<name>.md`` (a Markdown table, floats to 4 decimals); logs it as ``name``."""
+    rows = [list(r) for r in rows]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(columns)
+    w.writerows(rows)
+    out = Path(out_dir)
+    md = ([f"### {title}", ""] if title else []) + ["| " + " | ".join(columns) + " |",
+                                                   "|" + "---|" * len(columns)]
+    md += ["| " + " | ".join(_fmt(v) for v in r) + " |" for r in rows]
+    paths = {"csv": _atomic_write(out / f"{name}.csv", buf.getvalue().encode()),
+             "md": _atomic_write(out / f"{name}.md", ("\n".join(md) + "\n").encode())}
+    if loggers is not None:
+        from esm_lit.run.logging_utils import log_table
+        log_table(loggers, name, list(columns), rows)
+    return paths
+
+
+def new_figure(width: float, height: float, dpi: int = 110) -> Figure:
+    """A matplotlib Figure with an Agg canvas (no pyplot state)."""
+    fig = Figure(figsize=(width, height), dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_figure(fig: Figure, out_dir: str | os.PathLike, name: str, loggers: Any = None) -> Path:
+    """``<out_dir>/<name>.png`` written atomically; logged as ``name`` when loggers are given."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    path = _atomic_write(Path(out_dir) / f"{name}.png", buf.getvalue())
+    if loggers is not None:
+        from esm_lit.run.logging_utils import log_figure
+        log_figure(loggers, name, path)
+    return path
+
+
+def write_json(out_dir: str | os.PathLike, name: str, obj: Any) -> Path:
+    """``<out_dir>/<name>.json`` (sorted keys), atomically."""
+    return _atomic_write(Path(out_dir) / f"{name}.json", json.dumps(obj, indent=1, sort_keys=True).encode())

@@ -1,0 +1,152 @@
+"""Figure 6a/6c: loop-closure detection on held-out digit worlds with noisy egomotion (15 % in the datasets).
+
+``run(root, out_dir, pu_ckpt=..., ...)`` compares the Place Unit with bag of words over SIFT (vocabulary learned on
+the training split's digit worlds, or loaded from ``vocab_path``), pixel-wise comparison and chance. For every test
+episode of a digit world: describe every frame, form the (T, T) similarity matrix, score each query frame by the
+best admissible earlier frame (``systems.loop_closure.best_matches``: closeness mask on the *measured* positions,
+``radius_m``; recent-visit window ``recent_window``), and label it from the *true* poses
+(``metrics.loop_closure_labels``: a true revisit within the same radius and window). Scores of all episodes are
+pooled for ``metrics.loop_closure_pr``.
+
+Writes ``fig6c_pr.png``, ``fig6_table.csv/.md`` (AP, precision at 100 % recall, recall at 100 % precision, ROC-AUC,
+the authors' PR-AUC), ``fig6a_examples.png`` (anchor and recalled views of the best PU matches, their positions on
+the GT map). Returns {"table": rows, "scores": {method: (N,)}, "labels": (N,)}.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from esm_lit.episodes import episode_dirs, read_episode
+from esm_lit.evaluation._io import new_figure, save_figure, write_table
+from esm_lit.geometry import world_to_grid
+from esm_lit.metrics.loop_closure_pr import loop_closure_pr, pr_curve
+from esm_lit.metrics.loop_closure_scores import loop_closure_labels
+from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M, best_matches
+from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
+                                              PlaceUnitDescriber, similarity_matrix)
+
+COLUMNS = ["method", "average_precision", "precision_at_full_recall", "recall_at_full_precision", "roc_auc",
+           "authors_pr_auc", "n_frames", "n_positive"]
+COLORS = {"PU": "red", "BoW": "blue", "pixelwise": "black", "chance": "magenta"}
+
+
+def digit_episodes(root: str | Path, split: str) -> list[Path]:
+    """Episode folders of ``split`` whose world has digit panels (the loop-closure worlds)."""
+    out = [d for d in episode_dirs(root, split) if "digits" in read_episode(d, names=["pose"]).meta["world"]["name"]]
+    if not out:
+        raise ValueError(f"{root}: split {split!r} has no digit-world episodes (generate loop_closure_worlds)")
+    return out
+
+
+def place_unit(pu_ckpt: str | Path, batch_size: int = 64) -> PlaceUnitDescriber:
+    """The PU describer of a ``PlaceUnitSystem`` checkpoint (weights_only, strict keys)."""
+    from esm_lit.models import build_place_net
+    from esm_lit.systems.checkpoints import load_prefixed
+
+    h = torch.load(pu_ckpt, map_location="cpu", weights_only=True).get("hyper_parameters", {})
+    if "place_net" not in h:
+        raise ValueError(f"{pu_ckpt}: not a PlaceUnitSystem checkpoint (no 'place_net' hyperparameter)")
+    net = build_place_net(h["place_net"], image_size=h["image_size"], dim=h["dim"], **(h.get("net_kwargs") or {}))
+    load_prefixed(net, pu_ckpt, "net.")
+    return PlaceUnitDescriber(net.eval(), image_size=h["image_size"], distance=h["distance"], batch_size=batch_size)
+
+
+def bow_vocabulary(root: str | Path, train_split: str, k: int, vocab_path: str | Path | None, seed: int = 0,
+                   frames_per_episode: int = 64, dense_step: int = 16) -> BoWVocabulary:
+    """Load ``vocab_path`` if it exists, else fit on frames of the training digit worlds (and save it there)."""
+    if vocab_path is not None and Path(vocab_path).is_file():
+        return BoWVocabulary.load(vocab_path)
+    frames = []
+    rng = np.random.default_rng(seed)
+    for d in digit_episodes(root, train_split):
+        f = read_episode(d, names=["frames"], mmap=True)["frames"]
+        idx = np.sort(rng.choice(f.shape[0], min(frames_per_episode, f.shape[0]), replace=False))
+        frames += [np.asarray(f[i]) for i in idx]
+    vocab = BoWVocabulary.fit(frames, k=k, seed=seed, dense_step=dense_step)
+    if vocab_path is not None:
+        vocab.save(vocab_path)
+    return vocab
+
+
+def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None, split: str = "test",
+        train_split: str = "train", radius_m: float = AUTHORS_RADIUS_M, recent_window: int = 80,
+        bow_words: int = 256, vocab_path: str | Path | None = None, methods: tuple[str, ...] | None = None,
+        loggers: Any = None) -> dict[str, Any]:
+    out_dir = Path(out_dir)
+    describers = {}
+    if pu_ckpt is not None:
+        describers["PU"] = place_unit(pu_ckpt)
+    want = methods or ("PU", "BoW", "pixelwise", "chance")
+    if "BoW" in want:
+        describers["BoW"] = BoWDescriber(bow_vocabulary(root, train_split, bow_words, vocab_path))
+    if "pixelwise" in want:
+        describers["pixelwise"] = PixelwiseDescriber(32)
+    if "chance" in want:
+        describers["chance"] = ChanceDescriber(seed=0)
+    describers = {k: v for k, v in describers.items() if k in want}
+    scores: dict[str, list[np.ndarray]] = {k: [] for k in describers}
+    matches: dict[str, list[np.ndarray]] = {k: [] for k in describers}
+    labels, episodes = [], []
+    for d in digit_episodes(root, split):
+        ep = read_episode(d, names=["frames", "pose", "pose_measured", "global_free"], mmap=True)
+        frames, pose = np.asarray(ep["frames"]), torch.from_numpy(np.asarray(ep["pose"]))
+        measured = np.asarray(ep["pose_measured"])[:, :2]
+        labels.append(loop_closure_labels(pose, recent_window, radius_m).numpy())
+        episodes.append((d, ep))
+        for name, desc in describers.items():
+            sim = similarity_matrix(desc, desc.describe(frames))
+            s, m = best_matches(sim, measured, radius_m, recent_window)
+            scores[name].append(s)
+            matches[name].append(m)
+    y = np.concatenate(labels)
+    pooled = {k: np.concatenate(v) for k, v in scores.items()}
+    rows = []
+    fig = new_figure(4.6, 4.2)
+    ax = fig.add_subplot(1, 1, 1)
+    for name, s in pooled.items():
+        r = {k: float(v) for k, v in loop_closure_pr(torch.from_numpy(s), torch.from_numpy(y)).items()}
+        rows.append([name] + [r[c] for c in COLUMNS[1:6]] + [int(y.size), int(y.sum())])
+        p, rc, _ = pr_curve(torch.from_numpy(s), torch.from_numpy(y))
+        ax.plot(np.r_[0.0, rc.numpy()], np.r_[1.0, p.numpy()], color=COLORS.get(name), label=
+                f"{name} (AP {r['average_precision']:.3f})")
+    ax.set_xlabel("recall"), ax.set_ylabel("precision"), ax.set_xlim(0, 1), ax.set_ylim(0, 1.02)
+    ax.set_title("(c) loop closure, noisy egomotion"), ax.legend(loc="lower left", fontsize=8)
+    save_figure(fig, out_dir, "fig6c_pr", loggers)
+    write_table(out_dir, "fig6_table", COLUMNS, rows, loggers, title="Figure 6c: loop-closure detection")
+    if "PU" in describers:
+        _examples(out_dir, episodes, scores["PU"], matches["PU"], labels, loggers)
+    return {"table": rows, "columns": COLUMNS, "scores": pooled, "labels": y}
+
+
+def _examples(out_dir, episodes, scores, matches, labels, loggers, n: int = 4) -> None:
+    """Fig. 6a: the n best-scoring PU detections: anchor view, recalled view, both positions on the GT map."""
+    cands = [(s[t], e, t, int(m[t])) for e, (s, m) in enumerate(zip(scores, matches)) for t in range(len(s))
+             if m[t] >= 0]
+    cands.sort(key=lambda c: -c[0])
+    picked, seen = [], set()
+    for c in cands:
+        if (c[1], c[2] // 20) not in seen:
+            picked.append(c)
+            seen.add((c[1], c[2] // 20))
+        if len(picked) == n:
+            break
+    if not picked:
+        return
+    fig = new_figure(2.2 * len(picked), 6.6)
+    for j, (score, e, t, a) in enumerate(picked):
+        d, ep = episodes[e]
+        for row, (img, title) in enumerate(((ep["frames"][t], f"anchor t={t}"), (ep["frames"][a], f"recalled t={a}"))):
+            ax = fig.add_subplot(3, len(picked), row * len(picked) + j + 1)
+            ax.imshow(np.asarray(img)), ax.set_title(title, fontsize=8), ax.axis("off")
+        ax = fig.add_subplot(3, len(picked), 2 * len(picked) + j + 1)
+        meta = ep.meta.get("global_map") or {}
+        if "global_free" in ep.arrays and "origin" in meta:
+            ax.imshow(np.asarray(ep["global_free"]), cmap="gray")
+            uv = world_to_grid(np.asarray(ep["pose"])[[t, a], :2], meta["origin"], meta["cell_m"])
+            ax.scatter(uv[:, 1], uv[:, 0], s=[40, 20], c=["red", "yellow"], edgecolors="k")
+        ax.set_title(f"score {score:.3f} {'TP' if labels[e][t] else 'FP'}", fontsize=8), ax.axis("off")
+    save_figure(fig, out_dir, "fig6a_examples", loggers)
