@@ -1,0 +1,107 @@
+"""Table I + Figure 6b: global maps of held-out long episodes with noisy egomotion, at chosen steps t.
+
+``run(root, out_dir, bvu_ckpt, pu_ckpt=None, corrector_ckpt=None, t_values=(448, 1580), ...)`` runs, on every test
+episode (``LongEpisodeDataModule``; the HDU reports ``delta_measured``):
+
+* "HDU+BVU": the BVU integrated into the GU memory, no loop closure;
+* "HDU+BVU+PU+GU": the full ESMN (loop closure with the Place Unit, correction with the MapCorrector when given).
+
+At each t (clipped to the episode length) the memory's egocentric global map is compared with the GT world map cut
+out at the true pose (``targets.world_windows``): normalised MSE, correlation and MI as the paper (metrics/).
+The direct global-map baselines (LSTM Direct, 3D-CNN) need a training system of their own and are not reported.
+Writes ``table1.csv/.md`` and ``fig6b_global_maps.png``. Returns {"table": rows}.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from data_modules.long_episodes import LongEpisodeDataModule
+from esm_lit.evaluation._io import new_figure, save_figure, write_table
+from esm_lit.evaluation.fig6 import place_unit
+from esm_lit.metrics import map_correlation as _mc, map_mse as _mm, map_mutual_information as _mi
+from esm_lit.models.corrector import MapCorrector
+from esm_lit.systems._build import bvu_from_checkpoint
+from esm_lit.systems.checkpoints import load_prefixed
+from esm_lit.systems.esmn_core import build_core
+from esm_lit.systems.targets import world_windows
+
+COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures"]
+
+
+def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, settings):
+    bvu = bvu_from_checkpoint(bvu_ckpt)
+    out = {"HDU+BVU": {"bvu": bvu, "place_net": None, "corrector": None}}
+    if pu_ckpt is not None:
+        pu = place_unit(pu_ckpt)
+        corrector = None
+        if corrector_ckpt is not None:
+            h = torch.load(corrector_ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
+            corrector = MapCorrector(width=h["width"], depth=h["depth"])
+            load_prefixed(corrector, corrector_ckpt, "corrector.")
+            corrector.eval()
+        settings["distance"] = pu.distance
+        out["HDU+BVU+PU+GU"] = {"bvu": bvu, "place_net": pu.net, "corrector": corrector}
+    return out
+
+
+@torch.no_grad()
+def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: str | Path | None = None,
+        corrector_ckpt: str | Path | None = None, t_values: tuple[int, ...] = (448, 1580), split: str = "test",
+        memory: str = "world", memory_size: int = 200, alpha: float = 0.9, radius_m: float = float(np.sqrt(10)),
+        recent_window: int = 80, history: int = 4, history_every: int = 16, max_episodes: int | None = None,
+        loggers: Any = None) -> dict[str, Any]:
+    out_dir = Path(out_dir)
+    dm = LongEpisodeDataModule(root=str(root), split=split)
+    dm.setup("test")
+    bvu_h = torch.load(bvu_ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
+    settings = dict(memory=memory, memory_size=memory_size, alpha=alpha, radius_m=radius_m,
+                    recent_window=recent_window, history=history, history_every=history_every,
+                    map_extent=bvu_h["map_extent"], map_size=bvu_h["map_size"], store_embeddings=False,
+                    pu_dim=128)
+    models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, settings)
+    cell = settings["map_extent"] / settings["map_size"]
+    per = {}  # (t, model) -> list of (mse, cor, mi, closures)
+    shown = {}
+    for e, batch in enumerate(dm.test_dataloader()):
+        if max_episodes is not None and e >= max_episodes:
+            break
+        T = batch["frames"].shape[1]
+        ts = sorted({min(int(t), T) for t in t_values})
+        gts = world_windows(batch["global_free"][0], batch["pose"][0, [t - 1 for t in ts]], batch["global_origin"][0],
+                            float(batch["global_cell"][0]), memory_size, cell)
+        for name, parts in models.items():
+            if parts["place_net"] is not None:
+                settings["pu_dim"] = int(parts["place_net"](torch.zeros(1, 3, bvu_h["image_size"],
+                                                                       bvu_h["image_size"])).shape[1])
+            core = build_core(parts, settings)
+            core.reset(batch["pose"][0, 0].double().numpy())
+            for t in range(1, T + 1):
+                core.step(batch["frames"][:, t - 1], batch["delta_measured"][:, t - 1])
+                if t in ts:
+                    g = core.global_map()[0]
+                    gt = gts[ts.index(t)]
+                    vals = [float(f(g[None], gt[None])) for f in (_mm, _mc, _mi)]
+                    per.setdefault((t, name), []).append(vals + [len(core.matches)])
+                    if e == 0:
+                        shown[(t, name)], shown[(t, "GT")] = g.numpy(), gt.numpy()
+    rows = []
+    for (t, name), vals in sorted(per.items()):
+        v = np.asarray(vals, dtype=np.float64)
+        rows.append([t, name, len(vals), *np.nanmean(v[:, :3], axis=0).tolist(), float(v[:, 3].mean())])
+    write_table(out_dir, "table1", COLUMNS, rows, loggers,
+                title="Table I: global maps with noisy egomotion (egocentric, vs GT at the true pose)")
+    if shown:
+        ts = sorted({t for t, _ in shown})
+        names = ["GT"] + list(models)
+        fig = new_figure(2.6 * len(ts), 2.6 * len(names))
+        for i, name in enumerate(names):
+            for j, t in enumerate(ts):
+                ax = fig.add_subplot(len(names), len(ts), i * len(ts) + j + 1)
+                ax.imshow(shown[(t, name)], cmap="gray", vmin=0, vmax=1)
+                ax.set_title(f"{name} t={t}", fontsize=8), ax.axis("off")
+        save_figure(fig, out_dir, "fig6b_global_maps", loggers)
+    return {"table": rows, "columns": COLUMNS}
