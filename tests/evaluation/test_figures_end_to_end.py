@@ -1,0 +1,56 @@
+"""End to end on a tiny generated dataset: Figure 5, Figure 6 and Table I write their tables and figures."""
+from __future__ import annotations
+
+import csv
+
+import lightning as L
+import pytest
+import torch
+
+from esm_lit.cli import main as cli
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ds") / "tiny"
+    rc = cli(["generate", "dataset=quick", f"out_dir={root}", "progress=false", "preview=false",
+              "dataset.worlds=[maze1,maze6]", "dataset.episodes_per_world=1", "dataset.steps=64",
+              "dataset.loop_closure_worlds=[maze2_digits,maze6_digits]", "dataset.loop_closure_steps=200"])
+    assert rc == 0
+    return root
+
+
+def _ckpt(system, path):
+    tr = L.Trainer(logger=False, enable_progress_bar=False, max_steps=0)
+    tr.strategy.connect(system)
+    tr.save_checkpoint(path)
+    return str(path)
+
+
+@pytest.mark.slow
+def test_fig5_fig6_table1(dataset, tmp_path):
+    from esm_lit.evaluation import fig5, fig6, table1
+    from esm_lit.systems.bvu import BVUPerFrameSystem
+    from esm_lit.systems.pu import PlaceUnitSystem
+
+    torch.manual_seed(0)
+    bvu = _ckpt(BVUPerFrameSystem(mapper="small"), tmp_path / "bvu.ckpt")
+    bic = _ckpt(BVUPerFrameSystem(mapper="biclassi"), tmp_path / "bic.ckpt")
+    pu = _ckpt(PlaceUnitSystem(place_net="small"), tmp_path / "pu.ckpt")
+    out5 = fig5.run(dataset, tmp_path / "f5", {"BVU": bvu, "BiClassi": bic, "Chance": "chance"})
+    assert {r[1] for r in out5["table"]} == {"BVU", "BiClassi", "Chance"}
+    chance = [r for r in out5["table"] if r[1] == "Chance" and r[2] == 32][0]
+    assert abs(chance[4] - 1 / 3) < 0.05  # uniform maps vs a mostly-empty GT: MSE of U(0,1) ~ 1/3 (paper .321)
+    for f in ("fig5_maze.png", "fig5_table.csv", "fig5_table.md", "fig5_curves.csv"):
+        assert (tmp_path / "f5" / f).is_file()
+    out6 = fig6.run(dataset, tmp_path / "f6", pu_ckpt=pu, recent_window=40, bow_words=32,
+                    vocab_path=tmp_path / "f6" / "vocab.npz")
+    assert [r[0] for r in out6["table"]] == ["PU", "BoW", "pixelwise", "chance"]
+    assert (tmp_path / "f6" / "vocab.npz").is_file() and (tmp_path / "f6" / "fig6c_pr.png").is_file()
+    rows = list(csv.DictReader(open(tmp_path / "f6" / "fig6_table.csv")))
+    assert all(0.0 <= float(r["average_precision"]) <= 1.0 for r in rows)
+    out1 = table1.run(dataset, tmp_path / "t1", bvu, pu_ckpt=pu, t_values=(32, 64), memory_size=64,
+                      recent_window=40, max_episodes=1)
+    assert {(r[0], r[1]) for r in out1["table"]} == {(32, "HDU+BVU"), (64, "HDU+BVU"), (32, "HDU+BVU+PU+GU"),
+                                                      (64, "HDU+BVU+PU+GU")}
+    assert (tmp_path / "t1" / "fig6b_global_maps.png").is_file()
