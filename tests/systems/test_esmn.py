@@ -71,7 +71,7 @@ def test_parts_load_from_pretraining_checkpoints_strictly(tmp_path):
         ESMNSystem(**SMALL, pu_ckpt=str(path))  # a BVU checkpoint holds no place net
 
 
-@pytest.mark.parametrize("memory", ["egocentric", "world"])
+@pytest.mark.parametrize("memory", ["egocentric", pytest.param("world", marks=pytest.mark.slow)])
 def test_stream_equals_the_lightning_module_on_the_same_episode(tmp_path, memory):
     frames, sample = _episode(T=12, seed=1)
     sys = ESMNSystem(**{**SMALL, "memory": memory}, corrector="3dcnn", corrector_kwargs={"width": 4, "depth": 2},

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from torch.utils.data import DataLoader, Dataset
 
@@ -36,6 +37,7 @@ class _Triplets(Dataset):
         return self.items[i]
 
 
+@pytest.mark.slow
 def test_triplet_training_raises_accuracy_and_checkpoint_loads(tmp_path):
     torch.manual_seed(0)
     sys = PlaceUnitSystem(place_net="small", image_size=32, dim=16, net_kwargs={"width": 8, "hidden": 32})
