@@ -49,7 +49,7 @@ QUICK = ReproducePreset(
         "train_bvu": ["trainer.max_epochs=3", "data.batch_size=8", "model.mapper=small", "model.tbptt_k=8"],
         "pretrain_pu": ["trainer.max_epochs=4", "data.batch_size=32", "model.place_net=small"],
         "pretrain_corrector": ["trainer.max_epochs=2"],
-        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small"],
+        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small", "model.corrector=3dcnn"],
     },
 )
 
@@ -70,7 +70,7 @@ PAPER = ReproducePreset(
         "train_bvu": ["trainer.max_epochs=20", "model.mapper=paper"],
         "pretrain_pu": ["trainer.max_epochs=15", "model.place_net=paper"],
         "pretrain_corrector": ["trainer.max_epochs=10"],
-        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=paper", "model.place_net=paper"],
+        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=paper", "model.place_net=paper", "model.corrector=3dcnn"],
     },
 )
 
