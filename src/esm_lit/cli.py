@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "validate": ("esm_lit.run.validate", "validate a checkpoint: esm-lit validate experiment=NAME ckpt_path=..."),
     "test": ("esm_lit.run.test", "test a checkpoint: esm-lit test experiment=NAME ckpt_path=..."),
     "predict": ("esm_lit.run.predict", "predict with a checkpoint: esm-lit predict experiment=NAME ckpt_path=..."),
+    "evaluate": ("esm_lit.evaluation.cli", "a paper evaluation: esm-lit evaluate fig4|fig5|fig6|table1 key=value ..."),
     "reproduce": ("esm_lit.reproduce.pipeline", "the whole paper: esm-lit reproduce [preset=quick|paper] [out_dir=PATH]"),
     "bench": ("esm_lit.bench", "measure speed figures: esm-lit bench [sim ...] [--json PATH]"),
 }

@@ -21,14 +21,15 @@ from esm_lit.systems.preprocess import network_to_uint8
 @torch.no_grad()
 def run(root: str | Path, out_dir: str | Path, ckpt: str | Path, split: str = "test", window_index: int = 0,
         every: int = 4, loggers: Any = None) -> dict[str, Any]:
+    bvu = bvu_from_checkpoint(ckpt)
+    image_size = int(getattr(bvu.mapper, "image_size", 64))  # frames at the size the model was trained on
     dm = EpisodeWindowDataModule(root=str(root), window=32, batch_size=1, egomotion="true", train_split=None,
-                                 val_split=None, test_split=split)
+                                 val_split=None, test_split=split, image_size=image_size)
     dm.setup("test")
     ds = dm.test_dataloader().dataset
     if not 0 <= window_index < len(ds):
         raise IndexError(f"fig4.run: window_index={window_index} outside the {len(ds)} windows of {split!r}")
     sample = ds[window_index]
-    bvu = bvu_from_checkpoint(ckpt)
     preds, _ = bvu(sample["frames"][None], sample["delta"][None])
     steps = list(range(every - 1, sample["frames"].shape[0], every))
     N = preds.shape[-1]

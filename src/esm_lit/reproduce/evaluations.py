@@ -1,6 +1,38 @@
-"""Evaluation stages of ``esm-lit reproduce`` (Figures 4-6, Table I)."""
+"""Evaluation stages of ``esm-lit reproduce``: Figures 4, 5 (mazes, indoor), 6 and Table I, each an
+``esm-lit evaluate`` command over the checkpoints of the training stages (see evaluation/cli.py)."""
 from __future__ import annotations
+
+from typing import Callable
+
+
+def _ev(name: str, args: Callable) -> Callable:
+    def argv(c) -> list[str]:
+        out = c.out / "eval" / name
+        return ["evaluate", name.split("_")[0], f"out_dir={out}", f"logger={c.logger}", *args(c),
+                *c.preset.evals.get(name, [])]
+    return argv
 
 
 def eval_stages() -> list:
-    return []
+    from esm_lit.reproduce.pipeline import Stage
+
+    def fig5(data: str) -> Callable:
+        return lambda c: [f"root={c.data / data}", f"models.BVU={c.ckpt('train_bvu')}",
+                          f"models.BVU_per_frame={c.ckpt('pretrain_bvu')}",
+                          f"models.BiClassi={c.ckpt('pretrain_biclassi')}", "models.Chance=chance"]
+
+    return [
+        Stage("eval_fig4", "eval", _ev("fig4", lambda c: [f"root={c.data / 'maze'}", f"ckpt={c.ckpt('train_bvu')}"]),
+              needs=("train_bvu",)),
+        Stage("eval_fig5_mazes", "eval", _ev("fig5_mazes", fig5("maze")),
+              needs=("train_bvu", "pretrain_bvu", "pretrain_biclassi")),
+        Stage("eval_fig5_indoor", "eval", _ev("fig5_indoor", fig5("indoor")),
+              needs=("train_bvu", "pretrain_bvu", "pretrain_biclassi", "generate_indoor")),
+        Stage("eval_fig6", "eval", _ev("fig6", lambda c: [f"root={c.data / 'maze_digits'}",
+                                                          f"pu_ckpt={c.ckpt('pretrain_pu')}"]),
+              needs=("pretrain_pu",)),
+        Stage("eval_table1", "eval", _ev("table1", lambda c: [
+            f"root={c.data / 'maze_long'}", f"bvu_ckpt={c.ckpt('train_bvu')}", f"pu_ckpt={c.ckpt('pretrain_pu')}",
+            f"corrector_ckpt={c.ckpt('pretrain_corrector')}"]),
+              needs=("train_bvu", "pretrain_pu", "pretrain_corrector")),
+    ]

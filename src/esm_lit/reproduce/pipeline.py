@@ -122,8 +122,11 @@ def _run_stage(stage: Stage, ctx: Context) -> dict[str, Any]:
     if rc != 0:
         raise RuntimeError(f"stage {stage.name} failed (exit code {rc}): esm-lit {' '.join(argv)}")
     result: dict[str, Any] = {}
+    out_dir = next((a.split("=", 1)[1] for a in argv if a.startswith("out_dir=")), None)
     if stage.kind == "generate":
-        result = {"root": argv[[a.startswith("out_dir=") for a in argv].index(True)].split("=", 1)[1]}
+        result = {"root": out_dir}
+    elif stage.kind == "eval":
+        result = json.loads((Path(out_dir) / "result.json").read_text())
     else:
         experiment_name = next(a.split("=", 1)[1] for a in reversed(argv) if a.startswith("experiment_name="))
         path = ctx.logs / experiment_name / "reproduce" / "result.json"
