@@ -41,22 +41,24 @@ class _Chance:
         return self.mapper.sample(B * T).reshape(B, T, self.mapper.map_size, -1), None
 
 
-def _bvu(spec: str, map_size: int):
-    return _Chance(map_size) if spec == "chance" else bvu_from_checkpoint(spec)
-
-
 @torch.no_grad()
 def run(root: str | Path, out_dir: str | Path, models: dict[str, str], split: str = "test", window: int = 32,
-        batch_size: int = 8, max_batches: int | None = None, loggers: Any = None) -> dict[str, Any]:
+        batch_size: int = 8, max_batches: int | None = None, loggers: Any = None,
+        image_size: int | None = None) -> dict[str, Any]:
+    """``image_size``: frame side fed to the models (None: the first checkpoint's ``image_size``, else 64)."""
     if not models:
         raise ValueError("fig5.run: models is empty; give {label: checkpoint path or 'chance'}")
     for label, spec in models.items():
         if spec != "chance" and not Path(spec).is_file():
             raise FileNotFoundError(f"fig5.run: checkpoint of {label!r} not found: {spec}")
     out_dir = Path(out_dir)
+    nets = {label: None if spec == "chance" else bvu_from_checkpoint(spec) for label, spec in models.items()}
+    if image_size is None:
+        sizes = [getattr(n.mapper, "image_size", None) for n in nets.values() if n is not None]
+        image_size = next((s for s in sizes if s), 64)
     worlds = episode_worlds(root, split)
     dm = EpisodeWindowDataModule(root=str(root), window=window, batch_size=batch_size, egomotion="true",
-                                 train_split=None, val_split=None, test_split=split)
+                                 image_size=image_size, train_split=None, val_split=None, test_split=split)
     dm.setup("test")
     batches = []
     for i, b in enumerate(dm.test_dataloader()):
@@ -71,7 +73,7 @@ def run(root: str | Path, out_dir: str | Path, models: dict[str, str], split: st
     curves: dict[tuple[str, str, str], dict] = {}
     meters: dict[tuple[str, str, str], MapCurves] = {}
     for label, spec in models.items():
-        bvu = _bvu(spec, N)
+        bvu = nets[label] if nets[label] is not None else _Chance(N)
         for b in batches:
             preds, _ = bvu(b["frames"], b["delta"])
             groups = np.array([world_group(worlds[int(e)]) for e in b["episode_idx"]])
