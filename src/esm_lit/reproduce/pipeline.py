@@ -175,6 +175,7 @@ def run(argv: list[str]) -> Path:
     ctx = Context(preset, out, args.get("logger", "wandb"), int(args.get("workers", "2")),
                   int(args.get("seed", str(preset.seed))))
     os.environ.setdefault("WANDB_MODE", "offline")
+    os.environ.setdefault("HYDRA_FULL_ERROR", "1")  # a failing stage raises its own error, recorded in the report
     ctx.results.setdefault("_meta", {}).update({"preset": preset.name, "commit": _git_commit(),
                                                 "seed": ctx.seed, "python": sys.version.split()[0]})
     t_start = time.perf_counter()
@@ -195,9 +196,12 @@ def run(argv: list[str]) -> Path:
             ctx.results[stage.name] = _run_stage(stage, ctx)
         except Exception as e:  # record and go on: the report says what failed
             traceback.print_exc()
+            try:
+                argv_tried = ["esm-lit", *stage.argv(ctx)]
+            except Exception:  # e.g. an earlier stage's checkpoint is missing
+                argv_tried = []
             ctx.results[stage.name] = {"status": "failed", "error": f"{type(e).__name__}: {e}",
-                                       "argv": ["esm-lit", *stage.argv(ctx)] if stage.kind == "generate" else [],
-                                       "seconds": 0.0}
+                                       "argv": argv_tried, "seconds": 0.0}
         ctx.save()
     ctx.results["_meta"]["last_run_seconds"] = round(time.perf_counter() - t_start, 1)
     ctx.save()

@@ -74,7 +74,36 @@ PAPER = ReproducePreset(
     },
 )
 
-PRESETS: dict[str, ReproducePreset] = {"quick": QUICK, "paper": PAPER}
+#: A minute-scale run of every stage on tiny data, for the end-to-end test (numbers are meaningless).
+SMOKE = ReproducePreset(
+    name="smoke",
+    image_size=16,
+    datasets={
+        "maze": ["dataset=quick", "dataset.worlds=[maze1,maze5,maze6]", "dataset.loop_closure_worlds=[]",
+                 "dataset.episodes_per_world=1", "dataset.steps=64", "dataset.sensor.image_size=[32,32]"],
+        "indoor": ["dataset=quick", "dataset.worlds=[indoor1,indoor5]", "dataset.loop_closure_worlds=[]",
+                   "dataset.episodes_per_world=1", "dataset.steps=64", "dataset.sensor.image_size=[32,32]"],
+        "maze_digits": ["dataset=loop_closure", "dataset.loop_closure_worlds=[maze1_digits,maze5_digits,maze6_digits]",
+                        "dataset.loop_closure_episodes=1", "dataset.loop_closure_steps=160",
+                        "dataset.sensor.image_size=[32,32]"],
+        "maze_long": ["dataset=long", "dataset.worlds=[]",
+                      "dataset.loop_closure_worlds=[maze1_digits,maze5_digits,maze6_digits]",
+                      "dataset.loop_closure_episodes=1", "dataset.loop_closure_steps=160",
+                      "dataset.maps.window_stride=0", "dataset.sensor.image_size=[32,32]"],
+    },
+    stages={
+        "pretrain_bvu": ["trainer.max_epochs=1", "data.batch_size=32", "model.mapper=small"],
+        "pretrain_biclassi": ["trainer.max_epochs=1", "data.batch_size=32", "model.mapper=biclassi"],
+        "train_bvu": ["trainer.max_epochs=1", "data.batch_size=4", "model.mapper=small", "model.tbptt_k=8"],
+        "pretrain_pu": ["trainer.max_epochs=1", "data.batch_size=16", "model.place_net=small"],
+        "pretrain_corrector": ["trainer.max_epochs=1"],
+        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small",
+                          "model.corrector=3dcnn"],
+    },
+    evals={"table1": ["t_values=[64,160]"], "fig6": ["bow_words=16"]},
+)
+
+PRESETS: dict[str, ReproducePreset] = {"quick": QUICK, "paper": PAPER, "smoke": SMOKE}
 
 
 def get_preset(name: str) -> ReproducePreset:

@@ -64,7 +64,9 @@ def build_markdown(ctx: Any) -> str:
     import torch
 
     meta = ctx.results.get("_meta", {})
-    stages = {k: v for k, v in ctx.results.items() if not k.startswith("_")}
+    from esm_lit.reproduce.pipeline import stages as pipeline_stages
+    order = [s.name for s in pipeline_stages()]
+    stages = {k: ctx.results[k] for k in order if k in ctx.results}
     total = sum(float(v.get("seconds", 0.0)) for v in stages.values())
     lines = [f"# esm_lit reproduce — preset `{meta.get('preset')}`", "",
              f"Commit `{meta.get('commit')}`, seed {meta.get('seed')}, Python {meta.get('python')}, "
@@ -80,7 +82,7 @@ def build_markdown(ctx: Any) -> str:
     lines += [_md_table(["stage", "status", "seconds", "command / reason"], rows), ""]
     failed = {k: v for k, v in stages.items() if v.get("status") == "failed"}
     if failed:
-        lines += ["### Failures", ""] + [f"- **{k}**: {v.get('error')}" for k, v in failed.items()] + [""]
+        lines += ["### Failures", ""] + [f"- **{k}**: {v.get('error', '')[:2000]}" for k, v in failed.items()] + [""]
     for name, v in stages.items():
         if v.get("status") != "ok" or not name.startswith("eval_"):
             continue
