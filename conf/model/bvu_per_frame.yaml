@@ -1,8 +1,11 @@
 # BVU mapper g(I_t) -> m'_t trained per frame against the current-step GT local map (L2).
+# merge must match the recurrent stage's (model.merge=gated gives the mapper its confidence channel; the
+# per-frame map is then sigmoid(m'_t)); model.merge=tanh pretrains for the paper's merge.
 defaults:
   - bvu_per_frame_schema
   - _self_
 mapper: paper
+merge: gated
 image_size: ${data.image_size}
 lr: 2.0e-3
 betas: [0.5, 0.999]

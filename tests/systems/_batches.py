@@ -43,12 +43,12 @@ def loader(n: int = 8, T: int = 8, S: int = 32, N: int = 32, batch_size: int = 4
     return DataLoader(WindowSet(n, T, S, N, seed), batch_size=batch_size, shuffle=False)
 
 
-#: a small, fast BVU setting for tests (32 px frames, narrow mapper)
-TINY = dict(mapper="small", image_size=32, map_size=32, map_extent=7.68,
+#: a small, fast BVU setting for tests (32 px frames, narrow mapper, the paper's merge as ESMNSystem's default)
+TINY = dict(mapper="small", merge="tanh", image_size=32, map_size=32, map_extent=7.68,
             mapper_kwargs={"width": 8, "hidden": 32})
 #: the smallest BVU the mapper design allows (16 px frames, 16-cell maps: 2 halvings each way); use with
 #: ``loader(S=16, N=16)``
-MICRO = dict(mapper="small", image_size=16, map_size=16, map_extent=3.84,
+MICRO = dict(mapper="small", merge="gated", image_size=16, map_size=16, map_extent=3.84,
              mapper_kwargs={"width": 8, "hidden": 32})
 
 

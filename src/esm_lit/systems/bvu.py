@@ -10,6 +10,11 @@
 
 Batches follow the DataModule contract (data_modules/episode_windows.py): ``frames`` (B,T,3,S,S) in [-1, 1],
 ``delta`` (B,T,3), ``local_map``/``accum_map`` (B,T,N,N) in [0, 1]. Metric names are ``stage/name``.
+
+Default merge: "gated" (merge.GatedMerge, a confidence-weighted running average). On the quick maze data, at the
+same budget, it was the only merge to beat BiClassi on MSE, Cor and MI of Fig. 5 (docs/results.md); the paper's
+"tanh" (lambda = 0.5) forgets cells that left the view and stays available as ``merge="tanh"``. The per-frame and
+recurrent systems must use the same merge (gated mappers carry a confidence channel).
 """
 from __future__ import annotations
 
@@ -55,7 +60,7 @@ class _BVUSystemBase(L.LightningModule):
 class BVUPerFrameSystem(_BVUSystemBase):
     """Per-frame pretraining of the BVU mapper (batches of any T; every step is an independent sample)."""
 
-    def __init__(self, mapper: str = "small", merge: str = "tanh", lam: float = 0.5, image_size: int = 64,
+    def __init__(self, mapper: str = "small", merge: str = "gated", lam: float = 0.5, image_size: int = 64,
                  map_size: int = 32, map_extent: float = 7.68, state_upsample: int = 1,
                  mapper_kwargs: dict | None = None, merge_kwargs: dict | None = None, lr: float = 2e-3,
                  betas: tuple[float, float] = (0.5, 0.999), schedule: str = "none", lr_step_size: int = 15000,
@@ -111,7 +116,7 @@ class BVURecurrentSystem(_BVUSystemBase):
     with strict key checks.
     """
 
-    def __init__(self, mapper: str = "small", merge: str = "tanh", lam: float = 0.5, image_size: int = 64,
+    def __init__(self, mapper: str = "small", merge: str = "gated", lam: float = 0.5, image_size: int = 64,
                  map_size: int = 32, map_extent: float = 7.68, state_upsample: int = 1,
                  mapper_kwargs: dict | None = None, merge_kwargs: dict | None = None, lr: float = 2e-3,
                  betas: tuple[float, float] = (0.5, 0.999), schedule: str = "none", lr_step_size: int = 15000,
