@@ -49,7 +49,8 @@ QUICK = ReproducePreset(
         "train_bvu": ["trainer.max_epochs=3", "data.batch_size=8", "model.mapper=small", "model.tbptt_k=8"],
         "pretrain_pu": ["trainer.max_epochs=4", "data.batch_size=32", "model.place_net=small"],
         "pretrain_corrector": ["trainer.max_epochs=2"],
-        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small", "model.corrector=3dcnn"],
+        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small",
+                          "model.corrector=3dcnn", "model.merge=gated"],
     },
 )
 
@@ -70,7 +71,8 @@ PAPER = ReproducePreset(
         "train_bvu": ["trainer.max_epochs=20", "model.mapper=paper"],
         "pretrain_pu": ["trainer.max_epochs=15", "model.place_net=paper"],
         "pretrain_corrector": ["trainer.max_epochs=10"],
-        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=paper", "model.place_net=paper", "model.corrector=3dcnn"],
+        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=paper", "model.place_net=paper",
+                          "model.corrector=3dcnn", "model.merge=gated"],
     },
 )
 
@@ -84,7 +86,7 @@ SMOKE = ReproducePreset(
         "indoor": ["dataset=quick", "dataset.worlds=[indoor1,indoor5]", "dataset.loop_closure_worlds=[]",
                    "dataset.episodes_per_world=1", "dataset.steps=64", "dataset.sensor.image_size=[32,32]"],
         "maze_digits": ["dataset=loop_closure", "dataset.loop_closure_worlds=[maze1_digits,maze5_digits,maze6_digits]",
-                        "dataset.loop_closure_episodes=1", "dataset.loop_closure_steps=160",
+                        "dataset.loop_closure_episodes=1", "dataset.loop_closure_steps=256",
                         "dataset.sensor.image_size=[32,32]"],
         "maze_long": ["dataset=long", "dataset.worlds=[]",
                       "dataset.loop_closure_worlds=[maze1_digits,maze5_digits,maze6_digits]",
@@ -98,7 +100,7 @@ SMOKE = ReproducePreset(
         "pretrain_pu": ["trainer.max_epochs=1", "data.batch_size=16", "model.place_net=small"],
         "pretrain_corrector": ["trainer.max_epochs=1"],
         "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small",
-                          "model.corrector=3dcnn"],
+                          "model.corrector=3dcnn", "model.merge=gated"],
     },
     evals={"table1": ["t_values=[64,160]"], "fig6": ["bow_words=16"]},
 )
