@@ -154,6 +154,8 @@ class ESMNConfig(_OptimConfig):
     corrector_kwargs: Optional[dict[str, Any]] = None
     history: int = 4
     history_every: int = 16
+    correct_size: Optional[int] = 64      # memory window (cells) the corrector sees (None = the whole memory)
+    correct_gap: int = 80                 # minimum steps between two corrections
     bvu_ckpt: Optional[str] = None        # pretrained BVU checkpoint
     bvu_prefix: str = "bvu."
     pu_ckpt: Optional[str] = None         # pretrained Place Unit checkpoint
@@ -169,6 +171,37 @@ class ESMNConfig(_OptimConfig):
 
 
 # -------------------------------------------------------------------------------------------------------- paths
+@dataclass
+class LSTMDirectConfig(_OptimConfig):
+    _target_: str = "esm_lit.systems.global_baselines.LSTMDirectSystem"
+    mapper: str = "small"                 # 2D-CNN encoder of this BVU mapper (paper | authors | small)
+    image_size: int = 64
+    map_size: int = 32
+    mapper_kwargs: Optional[dict[str, Any]] = None
+    bvu_ckpt: Optional[str] = None        # BVU checkpoint to initialise the encoder from
+    hidden: int = 256                     # LSTM width
+    out_size: int = 64                    # G cells of the predicted egocentric global map
+    global_extent: float = 48.0           # metres spanned by the global map
+    tbptt_k: int = 64
+    grad_clip: float = 1.0
+
+
+@dataclass
+class CNN3DDirectConfig(_OptimConfig):
+    _target_: str = "esm_lit.systems.global_baselines.CNN3DDirectSystem"
+    n_frames: int = 32                    # frames the 3D-CNN takes (capacity (n_frames - 1) * frame_every + 1)
+    frame_every: int = 15                 # one frame every frame_every steps (paper: 15)
+    image_size: int = 64
+    width: int = 16
+    hidden: int = 256
+    out_size: int = 64
+    global_extent: float = 48.0
+    samples_per_update: int = 8
+    updates_per_episode: int = 8
+    eval_points: int = 8
+    seed: int = 0
+
+
 @dataclass
 class PathsConfig:
     root_dir: str = MISSING          # where data/ and logs/ live (default: the directory esm-lit is run from)
@@ -205,7 +238,8 @@ SCHEMAS: dict[str, dict[str, type]] = {
     "data": {"episode_windows_schema": EpisodeWindowDataConfig, "triplets_schema": TripletDataConfig,
              "long_episodes_schema": LongEpisodeDataConfig},
     "model": {"bvu_per_frame_schema": BVUPerFrameConfig, "bvu_recurrent_schema": BVURecurrentConfig,
-              "pu_schema": PlaceUnitConfig, "corrector_schema": CorrectorConfig, "esmn_schema": ESMNConfig},
+              "pu_schema": PlaceUnitConfig, "corrector_schema": CorrectorConfig, "esmn_schema": ESMNConfig,
+              "lstm_direct_schema": LSTMDirectConfig, "cnn3d_direct_schema": CNN3DDirectConfig},
     "paths": {"paths_schema": PathsConfig},
 }
 

@@ -10,7 +10,8 @@ Batches: ``LongEpisodeDataModule`` (batch size 1): ``frames`` (1,T,3,S,S), ``del
 Fine-tuning: truncated BPTT by manual optimization over ``tbptt_k``-step chunks (BVU state and memory detached
 between chunks, one optimizer step per chunk, gradients clipped by hand, loss logged once per batch). The loss at
 step t is the L2 between the local belief m_t and the GT world map cut out at the true pose (``targets.world_windows``).
-Validation/test: the whole episode without gradients; ``stage/global_mse`` and ``stage/global_corr`` compare the final
+Validation/test: the whole episode without gradients; ``stage/loss`` is the training loss over all its steps,
+``stage/global_mse`` and ``stage/global_corr`` compare the final
 egocentric global map with the GT cut out at the true final pose; ``stage/loop_closures`` counts detections.
 """
 from __future__ import annotations
@@ -34,7 +35,8 @@ class ESMNSystem(L.LightningModule):
 
     bvu_ckpt / pu_ckpt / corrector_ckpt: pretraining checkpoints, loaded with ``bvu_prefix`` ("bvu." of a BVU
     system), ``pu_prefix`` ("net." of a PlaceUnitSystem), ``corrector_prefix`` ("corrector." of a CorrectorSystem);
-    freeze_*: keep that part's weights (and BatchNorm statistics) fixed; egomotion: "measured" (HDU with noise) or
+    correct_size: the memory window (cells) the corrector sees (None = all of it); correct_gap: minimum steps between
+    two corrections. freeze_*: keep that part's weights (and BatchNorm statistics) fixed; egomotion: "measured" (HDU with noise) or
     "true".
     """
 
@@ -45,7 +47,7 @@ class ESMNSystem(L.LightningModule):
                  memory: str = "world", memory_size: int = 500, store_embeddings: bool = True,
                  loop_closure: bool = True, radius_m: float = float(np.sqrt(10.0)), recent_window: int = 80,
                  alpha: float = 0.9, corrector: str = "none", corrector_kwargs: dict | None = None,
-                 history: int = 4, history_every: int = 16,
+                 history: int = 4, history_every: int = 16, correct_size: int | None = 64, correct_gap: int = 80,
                  bvu_ckpt: str | None = None, bvu_prefix: str = "bvu.", pu_ckpt: str | None = None,
                  pu_prefix: str = "net.", corrector_ckpt: str | None = None, corrector_prefix: str = "corrector.",
                  freeze_bvu: bool = False, freeze_pu: bool = True, freeze_corrector: bool = True,
@@ -78,6 +80,7 @@ class ESMNSystem(L.LightningModule):
             setattr(self, f"{stage}_mse", MeanSquaredError())
             setattr(self, f"{stage}_corr", PearsonCorrCoef())
             setattr(self, f"{stage}_closures", MeanMetric())
+            setattr(self, f"{stage}_loss", MeanMetric())
 
     def settings(self) -> dict:
         """The part settings (keys of ESMN_DEFAULTS) from the hyperparameters."""
@@ -133,6 +136,9 @@ class ESMNSystem(L.LightningModule):
     def _eval(self, batch: dict, stage: str) -> None:
         out = self(batch["frames"], self._delta(batch), batch["pose"][0, 0].detach().double().cpu().numpy())
         cell = self.hparams.map_extent / self.hparams.map_size
+        local_gt = self._targets(batch, batch["pose"][0], self.hparams.map_size, cell)
+        getattr(self, f"{stage}_loss").update(F.mse_loss(out["local"][0].float(), local_gt.float()))
+        self.log(f"{stage}/loss", getattr(self, f"{stage}_loss"), prog_bar=True, batch_size=1)
         gt = self._targets(batch, batch["pose"][0, -1:], self.hparams.memory_size, cell)
         pred = out["global"].reshape(-1).float()
         getattr(self, f"{stage}_mse").update(pred, gt.reshape(-1).float())

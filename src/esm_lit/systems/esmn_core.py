@@ -11,8 +11,11 @@ Per step t, with frame I_t (1,3,S,S) in [-1, 1] and measured egomotion A_t = del
 4. PU: h(I_t) = place_net(I_t) (1,D);
 5. loop closure: the detector compares h(I_t) with the stored h(I_a) of earlier steps a near p_t (closeness mask on
    the measured positions) and older than the recent-visit window; a match has score >= alpha;
-6. correction (optional): on a match, ``corrector(anchor m_t, recalled m_a, history of global maps)`` returns a
-   corrected global map that replaces the memory's map channel.
+6. correction (optional): on a match at least ``correct_gap`` steps after the previous correction,
+   ``corrector(anchor m_t, recalled m_a, history of global maps)`` returns a corrected global map that replaces the
+   memory's map channel. The corrector sees the central ``correct_size`` x ``correct_size`` window of the memory
+   (the size it was trained on, ``CorrectorSystem.global_size``; None = the whole memory) and the history keeps
+   snapshots of that window only: a 3D-CNN over a 500 x 500 memory costs seconds per call on a CPU.
 """
 from __future__ import annotations
 
@@ -58,7 +61,8 @@ class ESMNCore:
 
     def __init__(self, bvu: BVU, place_net: nn.Module | None, memory, detector: LoopClosureDetector | None,
                  corrector: nn.Module | None = None, distance: str = "mse", history: int = 4,
-                 history_every: int = 16, store_embeddings: bool = True):
+                 history_every: int = 16, store_embeddings: bool = True, correct_size: int | None = 64,
+                 correct_gap: int = 80):
         cell = bvu.map_extent / bvu.map_size
         if abs(memory.cell - cell) > 1e-9:
             raise ValueError(f"memory cell {memory.cell} m differs from the local map cell {cell} m "
@@ -66,6 +70,15 @@ class ESMNCore:
         self.bvu, self.place_net, self.memory, self.detector, self.corrector = bvu, place_net, memory, detector, \
             corrector
         self.distance, self.history, self.history_every = distance, int(history), int(history_every)
+        if correct_size is not None:
+            correct_size = min(int(correct_size), memory.height)
+            if (memory.height - correct_size) % 2:
+                correct_size -= 1  # keep the window centred (same parity as the memory)
+            if correct_size < bvu.map_size:
+                raise ValueError(f"correct_size={correct_size} must be >= the local map size {bvu.map_size}")
+        if correct_gap < 0:
+            raise ValueError(f"correct_gap={correct_gap} must be >= 0 steps")
+        self.correct_size, self.correct_gap = correct_size, int(correct_gap)
         self.store_embeddings = store_embeddings and memory.emb_channels > 0
         if detector is not None:
             detector.similarity = self.similarity
@@ -90,6 +103,7 @@ class ESMNCore:
         self.locals: list[torch.Tensor] = []  # uint8 (N,N) per step, for recall (only with a corrector)
         self.snapshots: deque[torch.Tensor] = deque(maxlen=max(self.history, 1))
         self.matches: list[LoopClosureMatch] = []
+        self.corrections: list[int] = []  # steps at which the corrector ran
         if self.detector is not None:
             self.detector.reset()
 
@@ -117,9 +131,10 @@ class ESMNCore:
         if self.corrector is not None:
             self.locals.append((local[0].detach().clamp(0, 1) * 255).round().to(torch.uint8).cpu())
             if self.t % self.history_every == 0:
-                self.snapshots.append(self.memory.global_map().detach())
-            if match is not None:
+                self.snapshots.append(self._correct_window())
+            if match is not None and (not self.corrections or self.t - self.corrections[-1] >= self.correct_gap):
                 self._correct(local, match)
+                self.corrections.append(self.t)
                 corrected = True
         if match is not None:
             self.matches.append(match)
@@ -128,10 +143,17 @@ class ESMNCore:
 
     def _correct(self, local: torch.Tensor, match: LoopClosureMatch) -> None:
         recalled = self.locals[match.match].to(local.device, local.dtype)[None] / 255.0
-        hist = list(self.snapshots) + [self.memory.global_map().detach()]
+        hist = list(self.snapshots) + [self._correct_window()]
         hist = torch.stack(hist[-self.history:], dim=1) if self.history > 0 else hist[-1][:, None]
         corrected = self.corrector(local, recalled, hist)
-        self.memory.write_local(corrected.reshape(1, 1, self.memory.height, self.memory.width).clamp(0, 1))
+        g = hist.shape[-1]
+        self.memory.write_local(corrected.reshape(1, 1, g, g).clamp(0, 1))
+
+    def _correct_window(self) -> torch.Tensor:
+        """(1,G,G) the central window of the map channel the corrector works on (G = correct_size or H)."""
+        if self.correct_size is None:
+            return self.memory.global_map().detach()
+        return self.memory.read_local(self.correct_size, self.correct_size, 0, 1)[:, 0].detach()
 
     def global_map(self) -> torch.Tensor:
         """(1,H,W) the memory's map channel in the current egocentric frame."""
@@ -151,7 +173,7 @@ ESMN_DEFAULTS: dict[str, Any] = dict(
     place_net="small", pu_dim=128, pu_kwargs=None, distance="mse",
     memory="world", memory_size=500, store_embeddings=True,
     loop_closure=True, radius_m=float(np.sqrt(10.0)), recent_window=80, alpha=0.9,
-    corrector="none", corrector_kwargs=None, history=4, history_every=16,
+    corrector="none", corrector_kwargs=None, history=4, history_every=16, correct_size=64, correct_gap=80,
 )
 
 
@@ -189,4 +211,4 @@ def build_core(parts: dict[str, nn.Module | None], h: dict[str, Any], device=Non
         det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=h["radius_m"], recent_window=h["recent_window"],
                                   alpha=h["alpha"])
     return ESMNCore(parts["bvu"], parts["place_net"], mem, det, parts["corrector"], h["distance"], h["history"],
-                    h["history_every"], h["store_embeddings"])
+                    h["history_every"], h["store_embeddings"], h["correct_size"], h["correct_gap"])
