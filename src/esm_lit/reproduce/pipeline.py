@@ -192,6 +192,7 @@ def run(argv: list[str]) -> Path:
             ctx.results[stage.name] = {"status": "skipped", "reason": f"needs {missing}", "seconds": 0.0}
             ctx.save()
             continue
+        t0 = time.perf_counter()
         try:
             ctx.results[stage.name] = _run_stage(stage, ctx)
         except Exception as e:  # record and go on: the report says what failed
@@ -201,7 +202,7 @@ def run(argv: list[str]) -> Path:
             except Exception:  # e.g. an earlier stage's checkpoint is missing
                 argv_tried = []
             ctx.results[stage.name] = {"status": "failed", "error": f"{type(e).__name__}: {e}",
-                                       "argv": argv_tried, "seconds": 0.0}
+                                       "argv": argv_tried, "seconds": round(time.perf_counter() - t0, 1)}
         ctx.save()
     ctx.results["_meta"]["last_run_seconds"] = round(time.perf_counter() - t_start, 1)
     ctx.save()
