@@ -110,3 +110,20 @@ def test_bad_settings_name_the_key():
         ESMNSystem(**SMALL, corrector="unet")
     with pytest.raises(ValueError, match="egomotion='gps'"):
         ESMNSystem(**SMALL, egomotion="gps")
+
+
+def test_corrections_are_spaced_and_see_only_the_central_window():
+    _, sample = _episode(T=30, seed=2)
+    sys = ESMNSystem(**{**SMALL, "memory": "egocentric"}, corrector="3dcnn",
+                     corrector_kwargs={"width": 4, "depth": 1}, history=2, history_every=4, correct_size=40,
+                     correct_gap=7)
+    seen = []
+    sys.corrector.register_forward_hook(lambda m, i, o: seen.append(tuple(i[2].shape)))
+    with torch.no_grad():
+        out = sys(sample["frames"][None], sample["delta_measured"][None], (1.0, 2.0, 0.3))
+    steps = sys.core.corrections
+    assert len(out["matches"]) > len(steps) >= 2  # alpha=0: a match on every step after the recent window
+    assert steps[0] == out["matches"][0].step and all(b - a >= 7 for a, b in zip(steps, steps[1:]))
+    assert seen and all(s == (1, 2, 40, 40) for s in seen)
+    with pytest.raises(ValueError, match="correct_gap"):
+        ESMNSystem(**SMALL, corrector="3dcnn", correct_gap=-1)

@@ -4,13 +4,22 @@
 the training split's digit worlds, or loaded from ``vocab_path``), pixel-wise comparison and chance. For every test
 episode of a digit world: describe every frame, form the (T, T) similarity matrix, score each query frame by the
 best admissible earlier frame (``systems.loop_closure.best_matches``: closeness mask on the *measured* positions,
-``radius_m``; recent-visit window ``recent_window``), and label it from the *true* poses
-(``metrics.loop_closure_labels``: a true revisit within the same radius and window). Scores of all episodes are
-pooled for ``metrics.loop_closure_pr``.
+``radius_m``, sqrt(10) m as the authors; recent-visit window ``recent_window``), and label it from the *true* poses
+with the tight ``label_radius_m`` (1 m, heading-free). Only the frames where the gate admits a candidate are
+scored (elsewhere every method scores 0: the gate, not the describer, decides). ``labels``:
+
+* ``"match"`` (default): frame b is positive when the frame a the method recalls lies truly within 1 m of b (a
+  reported loop closure is correct only if it recalls the same place), so the positives differ per method;
+* ``"place"``: b is positive when it truly returned within 1 m of any frame at least ``recent_window`` older
+  (``metrics.loop_closure_labels``). With it a max over many random candidates still ranks revisits high (more
+  candidates there), so chance stays far above its positive rate.
+
+Labelling with the gate's own 3.16 m radius made almost every frame of a corridor maze a "revisit" and let the
+closeness gate alone decide (chance AP ~1). Scores of all episodes are pooled for ``metrics.loop_closure_pr``.
 
 Writes ``fig6c_pr.png``, ``fig6_table.csv/.md`` (AP, precision at 100 % recall, recall at 100 % precision, ROC-AUC,
 the authors' PR-AUC), ``fig6a_examples.png`` (anchor and recalled views of the best PU matches, their positions on
-the GT map). Returns {"table": rows, "scores": {method: (N,)}, "labels": (N,)}.
+the GT map). Returns {"table": rows, "scores": {method: (N,)}, "labels": {method: (N,)}} over the scored frames.
 """
 from __future__ import annotations
 
@@ -30,7 +39,7 @@ from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, Chanc
                                               PlaceUnitDescriber, similarity_matrix)
 
 COLUMNS = ["method", "average_precision", "precision_at_full_recall", "recall_at_full_precision", "roc_auc",
-           "authors_pr_auc", "n_frames", "n_positive"]
+           "authors_pr_auc", "n_frames", "n_positive", "positive_rate"]
 COLORS = {"PU": "red", "BoW": "blue", "pixelwise": "black", "chance": "magenta"}
 
 
@@ -74,6 +83,7 @@ def bow_vocabulary(root: str | Path, train_split: str, k: int, vocab_path: str |
 
 def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None, split: str = "test",
         train_split: str = "train", radius_m: float = AUTHORS_RADIUS_M, recent_window: int = 80,
+        label_radius_m: float = 1.0, labels: str = "match",
         bow_words: int = 256, vocab_path: str | Path | None = None, methods: tuple[str, ...] | None = None,
         loggers: Any = None) -> dict[str, Any]:
     out_dir = Path(out_dir)
@@ -88,28 +98,34 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     if "chance" in want:
         describers["chance"] = ChanceDescriber(seed=0)
     describers = {k: v for k, v in describers.items() if k in want}
+    if labels not in ("match", "place"):
+        raise ValueError(f"labels={labels!r}: choose 'match' or 'place'")
     scores: dict[str, list[np.ndarray]] = {k: [] for k in describers}
     matches: dict[str, list[np.ndarray]] = {k: [] for k in describers}
-    labels, episodes = [], []
+    ys: dict[str, list[np.ndarray]] = {k: [] for k in describers}
+    episodes, ep_labels = [], []
     for d in digit_episodes(root, split):
         ep = read_episode(d, names=["frames", "pose", "pose_measured", "global_free"], mmap=True)
-        frames, pose = np.asarray(ep["frames"]), torch.from_numpy(np.asarray(ep["pose"]))
+        frames, pose = np.asarray(ep["frames"]), np.asarray(ep["pose"])
         measured = np.asarray(ep["pose_measured"])[:, :2]
-        labels.append(loop_closure_labels(pose, recent_window, radius_m).numpy())
+        place = loop_closure_labels(torch.from_numpy(pose), recent_window, label_radius_m).numpy()
         episodes.append((d, ep))
+        ep_labels.append(place)
         for name, desc in describers.items():
             sim = similarity_matrix(desc, desc.describe(frames))
             s, m = best_matches(sim, measured, radius_m, recent_window)
             scores[name].append(s)
             matches[name].append(m)
-    y = np.concatenate(labels)
-    pooled = {k: np.concatenate(v) for k, v in scores.items()}
-    rows = []
+            ys[name].append(frame_labels(pose, m, place, label_radius_m, labels))
+    rows, pooled, pooled_y = [], {}, {}
     fig = new_figure(4.6, 4.2)
     ax = fig.add_subplot(1, 1, 1)
-    for name, s in pooled.items():
+    for name in describers:
+        has = np.concatenate(matches[name]) >= 0  # frames the gate admits a candidate for
+        s, y = np.concatenate(scores[name])[has], np.concatenate(ys[name])[has]
+        pooled[name], pooled_y[name] = s, y
         r = {k: float(v) for k, v in loop_closure_pr(torch.from_numpy(s), torch.from_numpy(y)).items()}
-        rows.append([name] + [r[c] for c in COLUMNS[1:6]] + [int(y.size), int(y.sum())])
+        rows.append([name] + [r[c] for c in COLUMNS[1:6]] + [int(y.size), int(y.sum()), float(y.mean())])
         p, rc, _ = pr_curve(torch.from_numpy(s), torch.from_numpy(y))
         ax.plot(np.r_[0.0, rc.numpy()], np.r_[1.0, p.numpy()], color=COLORS.get(name), label=
                 f"{name} (AP {r['average_precision']:.3f})")
@@ -118,8 +134,21 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     save_figure(fig, out_dir, "fig6c_pr", loggers)
     write_table(out_dir, "fig6_table", COLUMNS, rows, loggers, title="Figure 6c: loop-closure detection")
     if "PU" in describers:
-        _examples(out_dir, episodes, scores["PU"], matches["PU"], labels, loggers)
-    return {"table": rows, "columns": COLUMNS, "scores": pooled, "labels": y}
+        pu_labels = [frame_labels(np.asarray(ep["pose"]), m, p, label_radius_m, labels)
+                     for (_, ep), m, p in zip(episodes, matches["PU"], ep_labels)]
+        _examples(out_dir, episodes, scores["PU"], matches["PU"], pu_labels, loggers)
+    return {"table": rows, "columns": COLUMNS, "scores": pooled, "labels": pooled_y}
+
+
+def frame_labels(pose: np.ndarray, matches: np.ndarray, place: np.ndarray, radius_m: float,
+                 kind: str = "match") -> np.ndarray:
+    """(T,) bool labels of one episode: ``"match"``: the recalled frame ``matches[b]`` (-1: none) lies within
+    ``radius_m`` of b on the true poses (T,3); ``"place"``: the method-independent revisit labels ``place``."""
+    if kind == "place":
+        return np.asarray(place, bool)
+    a = np.asarray(matches)
+    d = np.linalg.norm(pose[np.maximum(a, 0), :2] - pose[:, :2], axis=1)
+    return (a >= 0) & (d < radius_m)
 
 
 def _examples(out_dir, episodes, scores, matches, labels, loggers, n: int = 4) -> None:

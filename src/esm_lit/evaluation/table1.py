@@ -3,12 +3,17 @@
 ``run(root, out_dir, bvu_ckpt, pu_ckpt=None, corrector_ckpt=None, t_values=(448, 1580), ...)`` runs, on every test
 episode (``LongEpisodeDataModule``; the HDU reports ``delta_measured``):
 
+* "3D-CNN" (``cnn3d_ckpt``, a ``CNN3DDirectSystem``): one frame every 15 steps up to t; t beyond the model's
+  capacity gives the row "t > model's capacity" (no numbers), as the paper;
+* "LSTM Direct" (``lstm_ckpt``, a ``LSTMDirectSystem``): its egocentric global map after t steps;
 * "HDU+BVU": the BVU integrated into the GU memory, no loop closure;
 * "HDU+BVU+PU+GU": the full ESMN (loop closure with the Place Unit, correction with the MapCorrector when given).
 
+The direct baselines' maps (their ``out_size`` cells over ``global_extent`` m, agent-centred) are resampled onto the
+memory's grid (``memory_size`` cells of the BVU's cell), so every row is compared with the same GT window.
+
 At each t (clipped to the episode length) the memory's egocentric global map is compared with the GT world map cut
 out at the true pose (``targets.world_windows``): normalised MSE, correlation and MI as the paper (metrics/).
-The direct global-map baselines (LSTM Direct, 3D-CNN) need a training system of their own and are not reported.
 Writes ``table1.csv/.md`` and ``fig6b_global_maps.png``. Returns {"table": rows}.
 """
 from __future__ import annotations
@@ -29,7 +34,47 @@ from esm_lit.systems.checkpoints import load_prefixed
 from esm_lit.systems.esmn_core import build_core
 from esm_lit.systems.targets import world_windows
 
-COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures"]
+COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "note"]
+#: row order of the table (the paper's)
+MODEL_ORDER = ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU")
+
+
+def resample_centred(maps: torch.Tensor, src_extent: float, size: int, extent: float) -> torch.Tensor:
+    """Agent-centred egocentric windows (B,G,G) spanning ``src_extent`` m -> (B,size,size) spanning ``extent`` m
+    (same centre and axes; bilinear, zero outside the source)."""
+    s = float(extent) / float(src_extent)
+    theta = maps.new_tensor([[s, 0.0, 0.0], [0.0, s, 0.0]]).expand(maps.shape[0], 2, 3)
+    grid = torch.nn.functional.affine_grid(theta, [maps.shape[0], 1, size, size], align_corners=False)
+    return torch.nn.functional.grid_sample(maps[:, None], grid, mode="bilinear", padding_mode="zeros",
+                                           align_corners=False)[:, 0]
+
+
+def _baselines(lstm_ckpt, cnn3d_ckpt) -> dict[str, Any]:
+    from esm_lit.systems.global_baselines import CNN3DDirectSystem, LSTMDirectSystem
+
+    out = {}
+    for name, cls, path in (("3D-CNN", CNN3DDirectSystem, cnn3d_ckpt), ("LSTM Direct", LSTMDirectSystem, lstm_ckpt)):
+        if path is None:
+            continue
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+        h = dict(ck.get("hyper_parameters", {}))
+        if cls is LSTMDirectSystem:
+            h["bvu_ckpt"] = None  # the weights come from this checkpoint
+        try:
+            sys = cls(**h)
+        except TypeError as e:
+            raise ValueError(f"{path}: not a {cls.__name__} checkpoint ({e})") from None
+        sys.load_state_dict(ck["state_dict"])
+        out[name] = sys.eval()
+    return out
+
+
+def _baseline_maps(name: str, sys, frames: torch.Tensor, ts: list[int]) -> dict[int, torch.Tensor | None]:
+    """{t: (1,G,G) map after t steps, or None when t exceeds the 3D-CNN's capacity}."""
+    if name == "3D-CNN":
+        return {t: (sys.predict_at(frames, t) if t <= sys.capacity else None) for t in ts}
+    maps, _ = sys(frames[:, :max(ts)])
+    return {t: maps[:, t - 1] for t in ts}
 
 
 def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, settings):
@@ -50,9 +95,11 @@ def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, settings):
 
 @torch.no_grad()
 def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: str | Path | None = None,
-        corrector_ckpt: str | Path | None = None, t_values: tuple[int, ...] = (448, 1580), split: str = "test",
+        corrector_ckpt: str | Path | None = None, lstm_ckpt: str | Path | None = None,
+        cnn3d_ckpt: str | Path | None = None, t_values: tuple[int, ...] = (448, 1580), split: str = "test",
         memory: str = "world", memory_size: int = 200, alpha: float = 0.9, radius_m: float = float(np.sqrt(10)),
-        recent_window: int = 80, history: int = 4, history_every: int = 16, max_episodes: int | None = None,
+        recent_window: int = 80, history: int = 4, history_every: int = 16, correct_size: int | None = 64,
+        correct_gap: int = 80, max_episodes: int | None = None,
         loggers: Any = None) -> dict[str, Any]:
     out_dir = Path(out_dir)
     dm = LongEpisodeDataModule(root=str(root), split=split)
@@ -60,10 +107,13 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
     bvu_h = torch.load(bvu_ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
     settings = dict(memory=memory, memory_size=memory_size, alpha=alpha, radius_m=radius_m,
                     recent_window=recent_window, history=history, history_every=history_every,
+                    correct_size=correct_size, correct_gap=correct_gap,
                     map_extent=bvu_h["map_extent"], map_size=bvu_h["map_size"], store_embeddings=False,
                     pu_dim=128)
     models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, settings)
+    baselines = _baselines(lstm_ckpt, cnn3d_ckpt)
     cell = settings["map_extent"] / settings["map_size"]
+    notes = {}
     per = {}  # (t, model) -> list of (mse, cor, mi, closures)
     shown = {}
     for e, batch in enumerate(dm.test_dataloader()):
@@ -73,6 +123,17 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         ts = sorted({min(int(t), T) for t in t_values})
         gts = world_windows(batch["global_free"][0], batch["pose"][0, [t - 1 for t in ts]], batch["global_origin"][0],
                             float(batch["global_cell"][0]), memory_size, cell)
+        for name, sys in baselines.items():
+            for t, g in _baseline_maps(name, sys, batch["frames"], ts).items():
+                if g is None:
+                    notes[(t, name)] = f"t > model's capacity ({sys.capacity} steps)"
+                    continue
+                g = resample_centred(g.float(), sys.hparams.global_extent, memory_size, memory_size * cell)[0]
+                gt = gts[ts.index(t)]
+                per.setdefault((t, name), []).append([float(f(g[None], gt[None])) for f in (_mm, _mc, _mi)]
+                                                     + [float("nan")])
+                if e == 0:
+                    shown[(t, name)] = g.numpy()
         for name, parts in models.items():
             if parts["place_net"] is not None:
                 settings["pu_dim"] = int(parts["place_net"](torch.zeros(1, 3, bvu_h["image_size"],
@@ -89,19 +150,26 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                     if e == 0:
                         shown[(t, name)], shown[(t, "GT")] = g.numpy(), gt.numpy()
     rows = []
-    for (t, name), vals in sorted(per.items()):
-        v = np.asarray(vals, dtype=np.float64)
-        rows.append([t, name, len(vals), *np.nanmean(v[:, :3], axis=0).tolist(), float(v[:, 3].mean())])
+    keys = sorted(set(per) | set(notes), key=lambda k: (k[0], MODEL_ORDER.index(k[1])))
+    for t, name in keys:
+        if (t, name) not in per:
+            rows.append([t, name, 0, float("nan"), float("nan"), float("nan"), float("nan"), notes[(t, name)]])
+            continue
+        v = np.asarray(per[(t, name)], dtype=np.float64)
+        closures = float(v[:, 3].mean()) if not np.isnan(v[:, 3]).all() else float("nan")
+        rows.append([t, name, len(v), *np.nanmean(v[:, :3], axis=0).tolist(), closures, notes.get((t, name), "")])
     write_table(out_dir, "table1", COLUMNS, rows, loggers,
                 title="Table I: global maps with noisy egomotion (egocentric, vs GT at the true pose)")
     if shown:
         ts = sorted({t for t, _ in shown})
-        names = ["GT"] + list(models)
+        names = ["GT"] + [m for m in MODEL_ORDER if any((t, m) in shown for t in ts)]
         fig = new_figure(2.6 * len(ts), 2.6 * len(names))
         for i, name in enumerate(names):
             for j, t in enumerate(ts):
                 ax = fig.add_subplot(len(names), len(ts), i * len(ts) + j + 1)
-                ax.imshow(shown[(t, name)], cmap="gray", vmin=0, vmax=1)
-                ax.set_title(f"{name} t={t}", fontsize=8), ax.axis("off")
+                if (t, name) in shown:
+                    ax.imshow(shown[(t, name)], cmap="gray", vmin=0, vmax=1)
+                ax.set_title(f"{name} t={t}" if (t, name) in shown else f"{name} t={t}: t > capacity",
+                             fontsize=8), ax.axis("off")
         save_figure(fig, out_dir, "fig6b_global_maps", loggers)
     return {"table": rows, "columns": COLUMNS}
