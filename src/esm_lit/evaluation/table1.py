@@ -102,9 +102,9 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         correct_gap: int = 80, max_episodes: int | None = None,
         loggers: Any = None) -> dict[str, Any]:
     out_dir = Path(out_dir)
-    dm = LongEpisodeDataModule(root=str(root), split=split)
-    dm.setup("test")
     bvu_h = torch.load(bvu_ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
+    dm = LongEpisodeDataModule(root=str(root), split=split, image_size=int(bvu_h["image_size"]))
+    dm.setup("test")
     settings = dict(memory=memory, memory_size=memory_size, alpha=alpha, radius_m=radius_m,
                     recent_window=recent_window, history=history, history_every=history_every,
                     correct_size=correct_size, correct_gap=correct_gap,
@@ -112,6 +112,10 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                     pu_dim=128)
     models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, settings)
     baselines = _baselines(lstm_ckpt, cnn3d_ckpt)
+    for name, b in baselines.items():
+        if b.hparams.image_size != bvu_h["image_size"]:
+            raise ValueError(f"{name} checkpoint takes {b.hparams.image_size} px frames, the BVU "
+                             f"{bvu_h['image_size']} px: train both at the same data.image_size")
     cell = settings["map_extent"] / settings["map_size"]
     notes = {}
     per = {}  # (t, model) -> list of (mse, cor, mi, closures)

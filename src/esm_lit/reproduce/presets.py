@@ -50,7 +50,9 @@ QUICK = ReproducePreset(
         "pretrain_pu": ["trainer.max_epochs=4", "data.batch_size=32", "model.place_net=small"],
         "pretrain_corrector": ["trainer.max_epochs=2"],
         "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small",
-                          "model.corrector=3dcnn", "model.merge=gated"],
+                          "model.corrector=3dcnn", "model.merge=gated", "trainer.num_sanity_val_steps=0"],
+        "train_lstm_direct": ["trainer.max_epochs=3", "model.mapper=small", "trainer.num_sanity_val_steps=0"],
+        "train_cnn3d_direct": ["trainer.max_epochs=3", "trainer.num_sanity_val_steps=0"],
     },
 )
 
@@ -73,6 +75,8 @@ PAPER = ReproducePreset(
         "pretrain_corrector": ["trainer.max_epochs=10"],
         "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=paper", "model.place_net=paper",
                           "model.corrector=3dcnn", "model.merge=gated"],
+        "train_lstm_direct": ["trainer.max_epochs=30", "model.mapper=paper"],
+        "train_cnn3d_direct": ["trainer.max_epochs=30"],
     },
 )
 
@@ -100,7 +104,9 @@ SMOKE = ReproducePreset(
         "pretrain_pu": ["trainer.max_epochs=1", "data.batch_size=16", "model.place_net=small"],
         "pretrain_corrector": ["trainer.max_epochs=1"],
         "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small",
-                          "model.corrector=3dcnn", "model.merge=gated"],
+                          "model.corrector=3dcnn", "model.merge=gated", "trainer.num_sanity_val_steps=0"],
+        "train_lstm_direct": ["trainer.max_epochs=1", "model.mapper=small", "trainer.num_sanity_val_steps=0"],
+        "train_cnn3d_direct": ["trainer.max_epochs=1", "trainer.num_sanity_val_steps=0"],
     },
     evals={"table1": ["t_values=[64,160]"], "fig6": ["bow_words=16"]},
 )
