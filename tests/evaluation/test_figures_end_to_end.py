@@ -49,8 +49,15 @@ def test_fig5_fig6_table1(dataset, tmp_path):
     assert (tmp_path / "f6" / "vocab.npz").is_file() and (tmp_path / "f6" / "fig6c_pr.png").is_file()
     rows = list(csv.DictReader(open(tmp_path / "f6" / "fig6_table.csv")))
     assert all(0.0 <= float(r["average_precision"]) <= 1.0 for r in rows)
-    out1 = table1.run(dataset, tmp_path / "t1", bvu, pu_ckpt=pu, t_values=(32, 64), memory_size=64,
-                      recent_window=40, max_episodes=1)
-    assert {(r[0], r[1]) for r in out1["table"]} == {(32, "HDU+BVU"), (64, "HDU+BVU"), (32, "HDU+BVU+PU+GU"),
-                                                      (64, "HDU+BVU+PU+GU")}
+    from esm_lit.systems.global_baselines import CNN3DDirectSystem, LSTMDirectSystem
+
+    lstm = _ckpt(LSTMDirectSystem(mapper="small", hidden=32, out_size=16, global_extent=15.36), tmp_path / "l.ckpt")
+    cnn3d = _ckpt(CNN3DDirectSystem(n_frames=4, out_size=16, global_extent=15.36), tmp_path / "c.ckpt")  # cap 46
+    out1 = table1.run(dataset, tmp_path / "t1", bvu, pu_ckpt=pu, lstm_ckpt=lstm, cnn3d_ckpt=cnn3d,
+                      t_values=(32, 64), memory_size=64, recent_window=40, max_episodes=1)
+    assert [(r[0], r[1]) for r in out1["table"]] == [
+        (t, m) for t in (32, 64) for m in ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU")]
+    capped = [r for r in out1["table"] if r[1] == "3D-CNN"]
+    assert capped[0][2] == 1 and capped[1][2] == 0 and "t > model's capacity (46 steps)" in capped[1][-1]
+    assert all(0.0 <= r[3] for r in out1["table"] if r[2])
     assert (tmp_path / "t1" / "fig6b_global_maps.png").is_file()
