@@ -57,6 +57,11 @@ class Context:
             raise RuntimeError(f"stage {stage!r} left no checkpoint (result: {r})")
         return path
 
+    def ckpt_args(self, **stage_by_key: str) -> list[str]:
+        """``key=<checkpoint>`` for each stage that finished (optional inputs, e.g. the Table I baselines)."""
+        return [f"{k}={self.ckpt(st)}" for k, st in stage_by_key.items()
+                if self.results.get(st, {}).get("status") == "ok"]
+
     def common(self, experiment: str) -> list[str]:
         """Overrides every fit/test stage gets: experiment, run folder, logger, image size, seed."""
         return [f"experiment={experiment}", "run_name=reproduce", f"paths.root_dir={self.out}",
@@ -96,6 +101,8 @@ def stages() -> list[Stage]:
             f"model.bvu_ckpt={c.ckpt('train_bvu')}", f"model.pu_ckpt={c.ckpt('pretrain_pu')}",
             f"model.corrector_ckpt={c.ckpt('pretrain_corrector')}"]),
             needs=("train_bvu", "pretrain_pu", "pretrain_corrector")),
+        Stage("train_lstm_direct", "fit", _fit("train_lstm_direct", "maze_long"), needs=("generate_maze_long",)),
+        Stage("train_cnn3d_direct", "fit", _fit("train_cnn3d_direct", "maze_long"), needs=("generate_maze_long",)),
     ]
     return train + eval_stages()
 
