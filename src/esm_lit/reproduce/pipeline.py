@@ -101,7 +101,8 @@ def stages() -> list[Stage]:
             f"model.bvu_ckpt={c.ckpt('train_bvu')}", f"model.pu_ckpt={c.ckpt('pretrain_pu')}",
             f"model.corrector_ckpt={c.ckpt('pretrain_corrector')}"]),
             needs=("train_bvu", "pretrain_pu", "pretrain_corrector")),
-        Stage("train_lstm_direct", "fit", _fit("train_lstm_direct", "maze_long"), needs=("generate_maze_long",)),
+        Stage("train_lstm_direct", "fit", _fit("train_lstm_direct", "maze_long", lambda c: [
+            f"model.bvu_ckpt={c.ckpt('train_bvu')}"]), needs=("train_bvu", "generate_maze_long")),
         Stage("train_cnn3d_direct", "fit", _fit("train_cnn3d_direct", "maze_long"), needs=("generate_maze_long",)),
     ]
     return train + eval_stages()
