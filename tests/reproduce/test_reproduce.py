@@ -60,7 +60,7 @@ def test_report_lists_stages_figures_tables_and_paper_numbers(tmp_path):
     ctx = Context(get_preset("quick"), tmp_path, "csv", 1, 0)
     md = build_markdown(ctx)
     assert "Commit `abc1234`" in md and "| generate_maze | ok | 12 | `esm-lit generate out_dir=x` |" in md
-    assert "RuntimeError: boom" in md and "## Figure 5 (test)" in md
+    assert "RuntimeError: boom" in md and "## fig5_mazes: Figure 5 (test)" in md
     assert "0.0371" in md  # the authors' ESMN maze MSE at t = 32 beside ours
     assert "| BVU | 0.0123 |" in md and "![fig5_maze](eval/fig5_mazes/fig5_maze.png)" in md
     assert "ignored" not in md

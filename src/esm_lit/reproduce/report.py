@@ -87,7 +87,7 @@ def build_markdown(ctx: Any) -> str:
         if v.get("status") != "ok" or not name.startswith("eval_"):
             continue
         res = v.get("result", {})
-        lines += [f"## {res.get('title', name)}", ""]
+        lines += [f"## {name[len('eval_'):]}: {res.get('title', name)}", ""]
         key = name[len("eval_"):]
         for pkey, ref in PAPER_NUMBERS.items():
             if pkey == key or pkey.startswith(key + "_"):
