@@ -7,5 +7,5 @@ defaults:
 experiment_name: fig6
 task: test
 data:
-  root: ${paths.data_dir}/maze_digits_long
+  root: ${paths.data_dir}/maze_digits
   split: test

@@ -25,3 +25,11 @@ def test_unknown_experiment_is_named(capsys):
     assert main(["fit", "experiment=pretrain_bvuu"]) == 2
     err = capsys.readouterr().err
     assert "pretrain_bvuu" in err and "pretrain_bvu" in err
+
+
+def test_experiment_sweep_syntax_is_left_to_hydra():
+    """`-m 'experiment=glob(*)'` must reach Hydra; a plain unknown name is still caught with the list."""
+    from esm_lit.run.hydra_app import _unknown_experiment
+    assert _unknown_experiment(["experiment=glob(*)"]) is None
+    assert _unknown_experiment(["experiment=choice(train_bvu,pretrain_pu)"]) is None
+    assert "unknown experiment 'nope'" in _unknown_experiment(["experiment=nope"])

@@ -130,7 +130,7 @@ def _unknown_experiment(argv: list[str]) -> str | None:
     """A message naming an unknown ``experiment=`` value (clearer than Hydra's), or None."""
     from esm_lit.config import experiments
     for a in argv:
-        if a.startswith("experiment="):
+        if a.startswith("experiment=") and "(" not in a:  # glob(*), choice(...): Hydra's sweep syntax
             unknown = [n for n in a.split("=", 1)[1].split(",") if n and n not in experiments()]
             if unknown:
                 return f"unknown experiment {unknown[0]!r}; choose from {experiments()}"
