@@ -13,7 +13,7 @@ import torch
 from torch import Tensor
 
 from esm_lit.metrics._aggregate import PerMapMetric
-from esm_lit.metrics._cells import prepare_maps
+from esm_lit.metrics._cells import prepare_maps, reduce_maps
 
 RATES = ("precision", "recall", "f1", "iou")
 
@@ -83,9 +83,7 @@ def _occupancy_update(
 
 def _occupancy_compute(values: dict[str, Tensor], reduction: str = "mean") -> dict[str, Tensor]:
     """Per-map values {key: (B,)} -> means over maps (0-dim each) or the values (``reduction="none"``)."""
-    if reduction not in ("mean", "none"):
-        raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}")
-    return values if reduction == "none" else {k: v.mean() for k, v in values.items()}
+    return {k: reduce_maps(v, reduction) for k, v in values.items()}  # rates are never NaN (0 for 0/0)
 
 
 def occupancy_keys(occupied: bool) -> tuple[str, ...]:

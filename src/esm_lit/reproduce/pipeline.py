@@ -66,8 +66,7 @@ class Context:
         """Overrides every fit/test stage gets: experiment, run folder, logger, image size, seed."""
         return [f"experiment={experiment}", "run_name=reproduce", f"paths.root_dir={self.out}",
                 f"paths.data_dir={self.data}", f"paths.log_dir={self.logs}", f"logger={self.logger}",
-                f"data.image_size={self.preset.image_size}", f"seed={self.seed}", "trainer=cpu"
-                if os.environ.get("ESM_LIT_FORCE_CPU") else "trainer=default"]
+                f"data.image_size={self.preset.image_size}", f"seed={self.seed}", "trainer=default"]
 
 
 def _gen(name: str) -> Callable[[Context], list[str]]:
@@ -159,8 +158,8 @@ def parse_args(argv: list[str]) -> dict[str, str]:
     return out
 
 
-def run(argv: list[str]) -> Path:
-    """Run (or resume) the pipeline; returns the report path."""
+def run(argv: list[str]) -> tuple[Path, list[str]]:
+    """Run (or resume) the pipeline; returns (the report path, the names of failed stages)."""
     from esm_lit.reproduce.report import write_report
     args = parse_args(argv)
     preset = get_preset(args.get("preset", "quick"))
@@ -216,7 +215,8 @@ def run(argv: list[str]) -> Path:
     ctx.save()
     report = write_report(ctx)
     print(f"\nesm-lit reproduce: report {report} (and {report.with_suffix('.html')})", flush=True)
-    return report
+    failed = [k for k, v in ctx.results.items() if not k.startswith("_") and v.get("status") == "failed"]
+    return report, failed
 
 
 def main(argv: list[str]) -> int:
@@ -225,11 +225,8 @@ def main(argv: list[str]) -> int:
         print("\nstages: " + ", ".join(s.name for s in stages()))
         return 0
     try:
-        run(argv)
+        _, failed = run(argv)
     except ValueError as e:
         print(f"esm-lit reproduce: {e}", file=sys.stderr)
         return 2
-    ctx_file = Path(parse_args(argv).get("out_dir", f"runs/reproduce-{parse_args(argv).get('preset', 'quick')}"))
-    states = json.loads((ctx_file.expanduser().resolve() / "stages.json").read_text())
-    failed = [k for k, v in states.items() if not k.startswith("_") and v.get("status") == "failed"]
     return 1 if failed else 0
