@@ -12,6 +12,8 @@ pose              (1,T,3) float32       true world poses (x, y, theta)
 place_label       (1,T) int64           decal id per step, -1 if none
 local_map         (1,T,N,N) float32     current-step GT free fraction in [0, 1]
 global_free       (1,Hg,Wg) float32     world-frame GT free fraction over the episode, [0, 1]
+global_free_steps (1,K) int64           (optional) steps t_k of global_free_at
+global_free_at    (1,K,Hg,Wg) float32   (optional) world-frame GT free fraction seen in steps [0, t_k)
 global_origin     (1,2) float64         world (x0, y0) of the global map's top-left corner, metres
 global_cell       (1,) float64          global map cell side, metres
 episode_idx       (1,) int64            index of the episode in its split
@@ -65,6 +67,9 @@ class LongEpisodeDataset(Dataset):
                               if "place_label" in a else torch.full((T,), -1, dtype=torch.long))
         out["local_map"] = maps_to_tensor(a["local_map"][sl])
         out["global_free"] = maps_to_tensor(a["global_free"])
+        if "global_free_at" in a and "global_free_steps" in a:
+            out["global_free_steps"] = torch.from_numpy(np.asarray(a["global_free_steps"], dtype=np.int64))
+            out["global_free_at"] = maps_to_tensor(a["global_free_at"])
         out["global_origin"] = torch.tensor(gm["origin"], dtype=torch.float64)
         out["global_cell"] = torch.tensor(float(gm["cell_m"]), dtype=torch.float64)
         out["episode_idx"] = torch.tensor(e, dtype=torch.long)

@@ -9,3 +9,4 @@ loop_closure_episodes: 1
 loop_closure_steps: 2000
 maps:
   window_stride: 0
+  global_steps: [448, 1580]   # also store the world GT seen by these steps (Table I's t)

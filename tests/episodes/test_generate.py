@@ -57,6 +57,22 @@ def test_roundtrip_and_manifest(tiny):
     assert sorted(p.name for p in root.glob("preview_*.png")) == ["preview_test.png", "preview_train.png"]
 
 
+def test_global_free_at_holds_what_was_seen_by_each_step(tmp_path):
+    generate(_cfg(tmp_path, "dataset.maps.global_steps=[1,20,1000]", "dataset.loop_closure_worlds=[]",
+                  "dataset.splits.test=[]", "dataset.episodes_per_world=1"))
+    ep = read_episode(episode_dirs(tmp_path, "train")[0])
+    T = ep.n_steps
+    np.testing.assert_array_equal(ep["global_free_steps"], [1, 20, T])  # 1000 clipped to the episode's length
+    at = ep["global_free_at"].astype(int)
+    assert at.shape == (3, *ep["global_free"].shape)
+    np.testing.assert_array_equal(at[-1], ep["global_free"])  # all T steps = the whole episode
+    assert (np.diff(at, axis=0) >= 0).all()  # a union over more steps never loses free space
+    assert 0 < at[0].sum() < at[1].sum() < at[2].sum()  # and the agent keeps seeing new space
+    # the first scan's free area equals its egocentric GT (same polygon, another grid): 0.04 m^2 world cells,
+    # 0.0576 m^2 local cells
+    assert abs(at[0].sum() / 255 * 0.2 ** 2 - ep["local_map"][0].astype(float).sum() / 255 * 0.24 ** 2) < 0.5
+
+
 def test_deterministic_by_seed(tiny, tmp_path):
     root, _ = tiny
     generate(_cfg(tmp_path))
@@ -104,6 +120,7 @@ def test_rerun_skips_and_rebuilds_broken(tiny):
     ("dataset.trajectory.max_step_m=0.2", "dataset.trajectory.max_step_m"),
     ("dataset.noise.sigma=-1", "dataset.noise.sigma"),
     ("workers=0", "workers"),
+    ("dataset.maps.global_steps=[0]", "dataset.maps.global_steps"),
     ("dataset.worlds=[nowhere]", "dataset.worlds"),
     (f"dataset.splits.train=['{W2}']", "dataset.splits"),          # W2 is also in splits.test
     ("dataset.splits.val=['maze3']", "dataset.splits"),            # not a world of this dataset

@@ -103,3 +103,39 @@ def test_memory_argument_errors():
         mem.read_local(3, 3)
     with pytest.raises(ValueError, match="D=2"):
         mem.write_embedding(torch.zeros(1, 5))
+
+
+@pytest.mark.parametrize("cls", [WorldMemory, ExpandableMemory])
+def test_change_write_leaves_unchanged_cells_exact_where_a_replace_write_blurs(cls):
+    kw = dict(channels=1, height=64, width=64, cell=0.25)
+    rng = np.random.default_rng(3)
+    deltas = np.stack([rng.uniform(0, 0.07, 60), rng.uniform(-0.03, 0.03, 60), rng.uniform(-0.1, 0.1, 60)], 1)
+    change, replace = cls(**kw), cls(**kw)
+    first = (torch.rand(1, 1, 16, 16, generator=torch.Generator().manual_seed(0)) > 0.5).float()
+    for m in (change, replace):
+        m.write_local(first)
+    stored = change.world_map().clone()
+    for d in deltas:  # a read-modify-write cycle per step that modifies nothing
+        for m, use_read in ((change, True), (replace, False)):
+            m.move(d[None])
+            window = m.read_local(16, 16)
+            m.write_local(window, read=window if use_read else None)
+    torch.testing.assert_close(change.world_map(), stored, atol=1e-6, rtol=0)  # bit-for-bit up to float round-off
+    blur = (replace.world_map() - stored).abs().sum()
+    assert blur > 30.0  # resampling every step smears the stored map (measured 139 cells of L1 error)
+
+
+def test_change_write_is_eq5_for_whole_cell_moves():
+    kw = dict(channels=2, height=40, width=40, cell=0.5, map_channels=2)
+    a, b = WorldMemory(**kw), WorldMemory(**kw)
+    gen = torch.Generator().manual_seed(1)
+    for d in _whole_cell_walk(np.random.default_rng(4), 25, 0.5):
+        new = torch.rand(1, 2, 8, 8, generator=gen)
+        for m, use_read in ((a, True), (b, False)):
+            m.move(d[None])
+            prev = m.read_local(8, 8)
+            m.write_local(new, read=prev if use_read else None)
+    torch.testing.assert_close(a.world_map(0), b.world_map(0), atol=1e-5, rtol=0)
+    torch.testing.assert_close(a.world_map(1), b.world_map(1), atol=1e-5, rtol=0)
+    with pytest.raises(ValueError, match="read must match"):
+        a.write_local(torch.zeros(1, 2, 8, 8), read=torch.zeros(1, 1, 8, 8))

@@ -47,6 +47,7 @@ class MapsConfig:
     global_cell_m: float = 0.1             # world-frame global_free / occupancy cell (m)
     global_supersample: int = 4            # sub-cells per side for the world-frame maps
     global_margin_m: float = 1.0           # grid margin around the world's bounds (m)
+    global_steps: list[int] = field(default_factory=list)  # also store the world map seen in steps [0, t)
 
 
 @dataclass
@@ -195,6 +196,8 @@ def check_config(cfg: Any) -> None:
     _need(m.window_stride >= 0, "dataset.maps.window_stride", m.window_stride, ">= 0")
     _need(m.global_cell_m > 0, "dataset.maps.global_cell_m", m.global_cell_m, "> 0 metres")
     _need(m.global_margin_m >= 0, "dataset.maps.global_margin_m", m.global_margin_m, ">= 0 metres")
+    _need(all(int(t) >= 1 for t in m.global_steps), "dataset.maps.global_steps", list(m.global_steps),
+          "a list of steps >= 1")
     from esm_lit.sim.noise import NoiseSpec
     from esm_lit.sim.trajectory import TrajectorySpec, check_trajectory
     tr = d.trajectory

@@ -156,6 +156,7 @@ class ESMNConfig(_OptimConfig):
     history_every: int = 16
     correct_size: Optional[int] = 64      # memory window (cells) the corrector sees (None = the whole memory)
     correct_gap: int = 80                 # minimum steps between two corrections
+    state_from_memory: bool = True        # BVU reads m_{t-1} from the GU memory (paper); False: BVU keeps its own
     bvu_ckpt: Optional[str] = None        # pretrained BVU checkpoint
     bvu_prefix: str = "bvu."
     pu_ckpt: Optional[str] = None         # pretrained Place Unit checkpoint

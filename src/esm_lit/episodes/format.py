@@ -19,6 +19,8 @@ pose_measured      float64     (T, 3)        poses integrated from ``delta_measu
 local_map          uint8       (T, N, N)     current-step free fraction x 255 (egocentric, geometry.py)
 accum_map          uint8       (T, N, N)     free fraction seen in the last ``accum_window`` steps, frame of t
 global_free        uint8       (Hg, Wg)      free fraction seen over the whole episode, world frame
+global_free_steps  int32       (K,)          steps t_k of ``global_free_at`` (dataset.maps.global_steps)
+global_free_at     uint8       (K, Hg, Wg)   free fraction seen in steps [0, t_k), world frame
 occupancy          uint8       (Hg, Wg)      fraction of the cell covered by laser-blocking geometry, x 255
 place_label        int16       (T,)          id of the decal (digit) most visible in the frame, -1 if none
 scan_ranges        float32     (T, R)        laser ranges (m) of each step's scan, rays as in meta sensor.laser
@@ -55,6 +57,8 @@ ARRAY_SPECS: dict[str, tuple[str, int, bool]] = {
     "local_map": ("uint8", 3, True),
     "accum_map": ("uint8", 3, True),
     "global_free": ("uint8", 2, False),
+    "global_free_steps": ("int32", 1, False),
+    "global_free_at": ("uint8", 3, False),
     "occupancy": ("uint8", 2, False),
     "place_label": ("int16", 1, False),
     "scan_ranges": ("float32", 2, False),

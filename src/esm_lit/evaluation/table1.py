@@ -9,11 +9,16 @@ episode (``LongEpisodeDataModule``; the HDU reports ``delta_measured``):
 * "HDU+BVU": the BVU integrated into the GU memory, no loop closure;
 * "HDU+BVU+PU+GU": the full ESMN (loop closure with the Place Unit, correction with the MapCorrector when given).
 
+``egomotion="true"`` feeds the true egomotion instead (the noise-free ceiling of the integrating models).
+
 The direct baselines' maps (their ``out_size`` cells over ``global_extent`` m, agent-centred) are resampled onto the
 memory's grid (``memory_size`` cells of the BVU's cell), so every row is compared with the same GT window.
 
 At each t (clipped to the episode length) the memory's egocentric global map is compared with the GT world map cut
 out at the true pose (``targets.world_windows``): normalised MSE, correlation and MI as the paper (metrics/).
+``gt="seen"`` (default) takes the GT of what the agent had seen in its first t steps (the episode's
+``global_free_at``, written when the dataset sets ``dataset.maps.global_steps``; a t without one falls back to the
+whole episode's map and says so in the row's note); ``gt="episode"``: always the whole episode's map.
 Writes ``table1.csv/.md`` and ``fig6b_global_maps.png``. Returns {"table": rows}.
 """
 from __future__ import annotations
@@ -47,6 +52,17 @@ def resample_centred(maps: torch.Tensor, src_extent: float, size: int, extent: f
     grid = torch.nn.functional.affine_grid(theta, [maps.shape[0], 1, size, size], align_corners=False)
     return torch.nn.functional.grid_sample(maps[:, None], grid, mode="bilinear", padding_mode="zeros",
                                            align_corners=False)[:, 0]
+
+
+def gt_world_map(batch: dict, t: int, gt: str = "seen") -> tuple[torch.Tensor, str]:
+    """The world-frame GT (Hg,Wg) for step t of a LongEpisodeDataModule batch and a note ("" when as asked):
+    ``gt="seen"``: ``global_free_at`` of t when the episode has it, else the whole episode's map (noted)."""
+    if gt == "seen":
+        steps = batch["global_free_steps"][0].tolist() if "global_free_steps" in batch else []
+        if t in steps:
+            return batch["global_free_at"][0, steps.index(t)], ""
+        return batch["global_free"][0], f"GT: whole episode (no global_free_at for t={t})"
+    return batch["global_free"][0], ""
 
 
 def _baselines(lstm_ckpt, cnn3d_ckpt) -> dict[str, Any]:
@@ -99,15 +115,22 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         cnn3d_ckpt: str | Path | None = None, t_values: tuple[int, ...] = (448, 1580), split: str = "test",
         memory: str = "world", memory_size: int = 200, alpha: float = 0.9, radius_m: float = float(np.sqrt(10)),
         recent_window: int = 80, history: int = 4, history_every: int = 16, correct_size: int | None = 64,
-        correct_gap: int = 80, max_episodes: int | None = None,
+        correct_gap: int = 80, state_from_memory: bool = True, egomotion: str = "measured", gt: str = "seen",
+        max_episodes: int | None = None,
         loggers: Any = None) -> dict[str, Any]:
     out_dir = Path(out_dir)
+    egomotion = str(egomotion).lower()  # `egomotion=true` on the command line arrives as a YAML boolean
+    if egomotion not in ("measured", "true"):
+        raise ValueError(f"egomotion={egomotion!r}: choose 'measured' (the HDU's noisy egomotion) or 'true'")
+    delta_key = "delta_measured" if egomotion == "measured" else "delta"
+    if gt not in ("seen", "episode"):
+        raise ValueError(f"gt={gt!r}: choose 'seen' (GT seen up to t) or 'episode' (the whole episode's GT)")
     bvu_h = torch.load(bvu_ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
     dm = LongEpisodeDataModule(root=str(root), split=split, image_size=int(bvu_h["image_size"]))
     dm.setup("test")
     settings = dict(memory=memory, memory_size=memory_size, alpha=alpha, radius_m=radius_m,
                     recent_window=recent_window, history=history, history_every=history_every,
-                    correct_size=correct_size, correct_gap=correct_gap,
+                    correct_size=correct_size, correct_gap=correct_gap, state_from_memory=state_from_memory,
                     map_extent=bvu_h["map_extent"], map_size=bvu_h["map_size"], store_embeddings=False,
                     pu_dim=128)
     models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, settings)
@@ -118,6 +141,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                              f"{bvu_h['image_size']} px: train both at the same data.image_size")
     cell = settings["map_extent"] / settings["map_size"]
     notes = {}
+    gt_notes: dict[int, str] = {}
     per = {}  # (t, model) -> list of (mse, cor, mi, closures)
     shown = {}
     for e, batch in enumerate(dm.test_dataloader()):
@@ -125,8 +149,13 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
             break
         T = batch["frames"].shape[1]
         ts = sorted({min(int(t), T) for t in t_values})
-        gts = world_windows(batch["global_free"][0], batch["pose"][0, [t - 1 for t in ts]], batch["global_origin"][0],
-                            float(batch["global_cell"][0]), memory_size, cell)
+        gts = []
+        for t in ts:
+            src, note = gt_world_map(batch, t, gt)
+            if note:
+                gt_notes[t] = note
+            gts.append(world_windows(src, batch["pose"][0, t - 1:t], batch["global_origin"][0],
+                                     float(batch["global_cell"][0]), memory_size, cell)[0])
         for name, sys in baselines.items():
             for t, g in _baseline_maps(name, sys, batch["frames"], ts).items():
                 if g is None:
@@ -145,7 +174,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
             core = build_core(parts, settings)
             core.reset(batch["pose"][0, 0].double().numpy())
             for t in range(1, T + 1):
-                core.step(batch["frames"][:, t - 1], batch["delta_measured"][:, t - 1])
+                core.step(batch["frames"][:, t - 1], batch[delta_key][:, t - 1])
                 if t in ts:
                     g = core.global_map()[0]
                     gt = gts[ts.index(t)]
@@ -161,7 +190,8 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
             continue
         v = np.asarray(per[(t, name)], dtype=np.float64)
         closures = float(v[:, 3].mean()) if not np.isnan(v[:, 3]).all() else float("nan")
-        rows.append([t, name, len(v), *np.nanmean(v[:, :3], axis=0).tolist(), closures, notes.get((t, name), "")])
+        rows.append([t, name, len(v), *np.nanmean(v[:, :3], axis=0).tolist(), closures,
+                     notes.get((t, name), gt_notes.get(t, ""))])
     write_table(out_dir, "table1", COLUMNS, rows, loggers,
                 title="Table I: global maps with noisy egomotion (egocentric, vs GT at the true pose)")
     if shown:

@@ -7,7 +7,8 @@ left image-left, the agent at the corner shared by the central cells); window si
 memory's (exactly centred). Memory cells are ``cell`` metres; local maps must be resampled to that cell first.
 
 * ``reset(batch=1)``; ``move(delta (B,3))`` relative poses (dx, dy, dtheta) metres / radians;
-* ``write_local(local (B,k,h,w), channel=0)``: eq. 5, M_t = (1 - R) M + R b with R the central h x w window;
+* ``write_local(local (B,k,h,w), channel=0, read=None)``: eq. 5, M_t = (1 - R) M + R b with R the central h x w
+  window (``read``: the window the update started from; world-frame memories then store the change only);
 * ``read_local(h, w, channel=0, count=None) -> (B,count,h,w)``: eq. 4, the centred window (count = map_channels);
 * ``write_embedding(e (B,D))`` at the centre cell (H//2, W//2); ``read_embeddings(h, w) -> (B,D,h,w)`` the search
   window (divided by the visit weight, so a blended cell is a weighted mean); ``read_visits(h, w) -> (B,h,w)``;
@@ -70,7 +71,7 @@ class GridMemory(ABC):
     def _read_window(self, h: int, w: int, c0: int, c1: int) -> torch.Tensor: ...
 
     @abstractmethod
-    def _write_window(self, values: torch.Tensor, c0: int) -> None: ...
+    def _write_window(self, values: torch.Tensor, c0: int, read: torch.Tensor | None = None) -> None: ...
 
     @abstractmethod
     def _write_cell(self, values: torch.Tensor, c0: int) -> None: ...
@@ -80,14 +81,24 @@ class GridMemory(ABC):
         if not (0 < h <= self.height and 0 < w <= self.width) or (self.height - h) % 2 or (self.width - w) % 2:
             raise ValueError(f"window {h}x{w} must fit the {self.height}x{self.width} memory with the same parity")
 
-    def write_local(self, local: torch.Tensor, channel: int = 0) -> None:
-        """Eq. 5 on channels [channel, channel + k): local (B,k,h,w) or (B,h,w) replaces the centred window."""
+    def write_local(self, local: torch.Tensor, channel: int = 0, read: torch.Tensor | None = None) -> None:
+        """Eq. 5 on channels [channel, channel + k): local (B,k,h,w) or (B,h,w) replaces the centred window.
+
+        ``read``: what ``read_local`` returned for this window before ``local`` was computed from it (same shape).
+        A world-frame memory then adds the change ``local - read`` to its stored cells instead of resampling them,
+        so cells the step left unchanged keep their value exactly (no blur from a read-write cycle per step); for
+        integer-cell poses both forms are eq. 5 exactly. The egocentric memory stores ``local`` either way."""
         x = local.unsqueeze(1) if local.ndim == 3 else local
         if x.ndim != 4 or x.shape[0] != self.batch or channel < 0 or channel + x.shape[1] > self.map_channels:
             raise ValueError(f"local must be (B={self.batch}, k, h, w) with channel + k <= map_channels="
                              f"{self.map_channels}; got {tuple(local.shape)} at channel {channel}")
         self._check_window(x.shape[-2], x.shape[-1])
-        self._write_window(x.to(self.device, self.dtype), channel)
+        if read is not None:
+            r = read.unsqueeze(1) if read.ndim == 3 else read
+            if r.shape != x.shape:
+                raise ValueError(f"read must match local's shape {tuple(x.shape)}; got {tuple(read.shape)}")
+            read = r.to(self.device, self.dtype)
+        self._write_window(x.to(self.device, self.dtype), channel, read)
 
     def read_local(self, h: int, w: int, channel: int = 0, count: int | None = None) -> torch.Tensor:
         """Eq. 4: the centred h x w window of channels [channel, channel + count) -> (B,count,h,w)."""
@@ -154,7 +165,7 @@ class EgocentricMemory(GridMemory):
             self.memory = self.memory.clone()  # keep the autograd history intact
         self.memory[:, c0:c0 + values.shape[1], rs, cs] = values
 
-    def _write_window(self, values, c0):
+    def _write_window(self, values, c0, read=None):
         rs, cs = self._centre_slices(values.shape[-2], values.shape[-1])
         self._assign(c0, rs, cs, values)
 
@@ -211,9 +222,10 @@ class _WorldFrameMemory(GridMemory):
             out.append(F.grid_sample(region, grid, mode="bilinear", padding_mode="zeros", align_corners=False))
         return torch.cat(out, 0)
 
-    def _write_window(self, values, c0):
+    def _write_window(self, values, c0, read=None):
         h, w = values.shape[-2:]
         values = values.detach()
+        change = None if read is None else values - read.detach()
         for b in range(self.batch):
             r0, r1, q0, q1 = self._footprint(b, h, w, margin=0)
             theta = G.grid_to_window_matrix(self.pose[b], self._region_origin(r0, q0), self.cell,
@@ -221,9 +233,10 @@ class _WorldFrameMemory(GridMemory):
             grid = F.affine_grid(theta, [1, 1, r1 - r0, q1 - q0], align_corners=False)
             mask = F.grid_sample(values.new_ones(1, 1, h, w), grid, mode="nearest", padding_mode="zeros",
                                  align_corners=False)
-            vals = F.grid_sample(values[b:b + 1], grid, mode="bilinear", padding_mode="border", align_corners=False)
+            src = values[b:b + 1] if change is None else change[b:b + 1]
+            vals = F.grid_sample(src, grid, mode="bilinear", padding_mode="border", align_corners=False)
             old = self._get_region(b, r0, r1, q0, q1, c0, c0 + values.shape[1])
-            self._set_region(b, r0, q0, c0, (1 - mask) * old + mask * vals)
+            self._set_region(b, r0, q0, c0, (1 - mask) * old + mask * (vals if change is None else old + vals))
 
     def _write_cell(self, values, c0):
         centre = G.map_to_agent(np.array([self.height // 2 + 0.5, self.width // 2 + 0.5]), self.height, self.cell)

@@ -95,7 +95,8 @@ SMOKE = ReproducePreset(
         "maze_long": ["dataset=long", "dataset.worlds=[]",
                       "dataset.loop_closure_worlds=[maze1_digits,maze5_digits,maze6_digits]",
                       "dataset.loop_closure_episodes=1", "dataset.loop_closure_steps=160",
-                      "dataset.maps.window_stride=0", "dataset.sensor.image_size=[32,32]"],
+                      "dataset.maps.window_stride=0", "dataset.maps.global_steps=[64,160]",
+                      "dataset.sensor.image_size=[32,32]"],
     },
     stages={
         "pretrain_bvu": ["trainer.max_epochs=1", "data.batch_size=32", "model.mapper=small"],

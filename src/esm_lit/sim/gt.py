@@ -346,11 +346,15 @@ def global_grid(bounds: tuple[float, float, float, float], cell: float) -> tuple
 
 
 def world_free_map(polys: tuple[np.ndarray, np.ndarray], origin: tuple[float, float], shape: tuple[int, int],
-                   cell: float, supersample: int = 4) -> np.ndarray:
+                   cell: float, supersample: int = 4, steps: list[int] | None = None) -> np.ndarray:
     """World-frame free fraction of the union of all polygons ``(verts (P, V, 2), nverts (P,))``: (H, W) float32
-    in geometry's world-map indexing (origin = top-left corner, rows go south)."""
+    in geometry's world-map indexing (origin = top-left corner, rows go south). ``steps`` [t1, ...]: instead the
+    maps (K, H, W) of the unions of polygons [0, t_k) (what was seen in the first t_k steps)."""
     A = geo.world_to_grid_affine(origin, cell, supersample)
-    return union_fraction(polys[0], np.array([[0, polys[0].shape[0]]]), A, shape, supersample, polys[1])[0]
+    if steps is None:
+        return union_fraction(polys[0], np.array([[0, polys[0].shape[0]]]), A, shape, supersample, polys[1])[0]
+    wins = np.array([[0, min(int(t), polys[0].shape[0])] for t in steps], dtype=np.int64).reshape(-1, 2)
+    return union_fraction(polys[0], wins, np.repeat(np.asarray(A)[None], len(wins), 0), shape, supersample, polys[1])
 
 
 def occupancy_fraction(corners: np.ndarray, origin: tuple[float, float], shape: tuple[int, int], cell: float,

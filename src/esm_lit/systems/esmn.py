@@ -36,8 +36,9 @@ class ESMNSystem(L.LightningModule):
     bvu_ckpt / pu_ckpt / corrector_ckpt: pretraining checkpoints, loaded with ``bvu_prefix`` ("bvu." of a BVU
     system), ``pu_prefix`` ("net." of a PlaceUnitSystem), ``corrector_prefix`` ("corrector." of a CorrectorSystem);
     correct_size: the memory window (cells) the corrector sees (None = all of it); correct_gap: minimum steps between
-    two corrections. freeze_*: keep that part's weights (and BatchNorm statistics) fixed; egomotion: "measured" (HDU with noise) or
-    "true".
+    two corrections; state_from_memory: the BVU reads its previous state from the GU memory (paper) or keeps its
+    own; freeze_*: keep that part's weights (and BatchNorm statistics) fixed; egomotion: "measured" (HDU with noise)
+    or "true".
     """
 
     def __init__(self, mapper: str = "small", merge: str = "tanh", lam: float = 0.5, image_size: int = 64,
@@ -48,7 +49,7 @@ class ESMNSystem(L.LightningModule):
                  loop_closure: bool = True, radius_m: float = float(np.sqrt(10.0)), recent_window: int = 80,
                  alpha: float = 0.9, corrector: str = "none", corrector_kwargs: dict | None = None,
                  history: int = 4, history_every: int = 16, correct_size: int | None = 64, correct_gap: int = 80,
-                 bvu_ckpt: str | None = None, bvu_prefix: str = "bvu.", pu_ckpt: str | None = None,
+                 state_from_memory: bool = True, bvu_ckpt: str | None = None, bvu_prefix: str = "bvu.", pu_ckpt: str | None = None,
                  pu_prefix: str = "net.", corrector_ckpt: str | None = None, corrector_prefix: str = "corrector.",
                  freeze_bvu: bool = False, freeze_pu: bool = True, freeze_corrector: bool = True,
                  egomotion: str = "measured", lr: float = 2e-3, betas: tuple[float, float] = (0.5, 0.999),

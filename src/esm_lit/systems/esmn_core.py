@@ -6,8 +6,14 @@ the same maps. One episode at a time (batch 1: loop closure compares the steps o
 Per step t, with frame I_t (1,3,S,S) in [-1, 1] and measured egomotion A_t = delta (1,3):
 
 1. HDU: the measured pose p_t = p_{t-1} o A_t (dead reckoning from the start pose);
-2. BVU: (state_t, m_t) = bvu.step(state_{t-1}, I_t, A_t), m_t (1,N,N) the local belief;
-3. GU: memory.move(A_t); memory.write_local(m_t) (eq. 5); memory.write_embedding(h(I_t)) when it keeps embeddings;
+2. GU move: memory.move(A_t) (S applied to everything the memory holds);
+3. BVU: with ``state_from_memory`` (the paper, Sec. III-E: "one reading head returns the memory vectors m_{t-1} in
+   order for BVU to predict m_t"), the previous state is the memory's centred window, read with eq. 4 after the
+   move, so a revisited place starts from what was mapped there before; the merge of eq. 1 gives the new state,
+   written back with eq. 5 (all K state channels: the memory keeps ``bvu.state_channels`` map channels, e.g.
+   belief + confidence for the gated merge). Without it the BVU keeps its own state (bvu.step) and eq. 5 writes
+   only the belief, so a revisit overwrites the old map with what the BVU saw recently;
+   m_t (1,N,N) is the local belief; memory.write_embedding(h(I_t)) when it keeps embeddings;
 4. PU: h(I_t) = place_net(I_t) (1,D);
 5. loop closure: the detector compares h(I_t) with the stored h(I_a) of earlier steps a near p_t (closeness mask on
    the measured positions) and older than the recent-visit window; a match has score >= alpha;
@@ -37,13 +43,15 @@ MEMORIES = {"egocentric": EgocentricMemory, "world": WorldMemory, "expandable": 
 
 
 def build_memory(kind: str, size: int, cell: float, emb_dim: int, store_embeddings: bool, device=None,
-                 start_pose=(0.0, 0.0, 0.0), origin=None):
-    """A GridMemory: ``kind`` in MEMORIES, ``size`` x ``size`` cells of ``cell`` metres, 1 map channel plus
-    ``emb_dim`` embedding channels when ``store_embeddings``. World-frame kinds start at ``start_pose``."""
+                 start_pose=(0.0, 0.0, 0.0), origin=None, map_channels: int = 1):
+    """A GridMemory: ``kind`` in MEMORIES, ``size`` x ``size`` cells of ``cell`` metres, ``map_channels`` map
+    channels plus ``emb_dim`` embedding channels when ``store_embeddings``. World-frame kinds start at
+    ``start_pose``."""
     if kind not in MEMORIES:
         raise ValueError(f"memory={kind!r}: choose one of {sorted(MEMORIES)}")
     emb = emb_dim if store_embeddings else 0
-    kw: dict[str, Any] = dict(channels=1 + emb, height=size, width=size, cell=cell, map_channels=1,
+    kw: dict[str, Any] = dict(channels=map_channels + emb, height=size, width=size, cell=cell,
+                              map_channels=map_channels,
                               emb_channels=emb, device=device)
     if kind != "egocentric":
         kw.update(start_pose=start_pose, origin=origin)
@@ -56,17 +64,27 @@ class ESMNCore:
     bvu: the BVU; place_net: (B,3,S,S) -> (B,D) or None (no loop closure); memory: a GridMemory (its cell must equal
     the local map cell ``bvu.map_extent / bvu.map_size``); detector: a LoopClosureDetector (similarity ignored:
     embeddings are compared with ``1 / (1 + D)``, D = ``distance``); corrector: None or a module
-    ``(anchor (1,N,N), recalled (1,N,N), history (1,K,H,W)) -> (1,H,W)``; history: K global maps kept for it.
+    ``(anchor (1,N,N), recalled (1,N,N), history (1,K,H,W)) -> (1,H,W)``; history: K global maps kept for it;
+    state_from_memory: the BVU's previous state is read from the memory (see the module docstring; the memory must
+    keep ``bvu.state_channels`` map channels and the BVU's state_upsample must be 1).
     """
 
     def __init__(self, bvu: BVU, place_net: nn.Module | None, memory, detector: LoopClosureDetector | None,
                  corrector: nn.Module | None = None, distance: str = "mse", history: int = 4,
                  history_every: int = 16, store_embeddings: bool = True, correct_size: int | None = 64,
-                 correct_gap: int = 80):
+                 correct_gap: int = 80, state_from_memory: bool = True):
         cell = bvu.map_extent / bvu.map_size
         if abs(memory.cell - cell) > 1e-9:
             raise ValueError(f"memory cell {memory.cell} m differs from the local map cell {cell} m "
                              f"(map_extent / map_size); set memory_cell to {cell}")
+        if state_from_memory:
+            if bvu.state_upsample != 1:
+                raise ValueError(f"state_from_memory=True needs state_upsample=1 (the memory holds the BVU state at "
+                                 f"the local map's cell); got state_upsample={bvu.state_upsample}")
+            if memory.map_channels < bvu.state_channels:
+                raise ValueError(f"state_from_memory=True: the memory keeps {memory.map_channels} map channels, the "
+                                 f"BVU state has {bvu.state_channels} (build_memory(map_channels=...))")
+        self.state_from_memory = bool(state_from_memory)
         self.bvu, self.place_net, self.memory, self.detector, self.corrector = bvu, place_net, memory, detector, \
             corrector
         self.distance, self.history, self.history_every = distance, int(history), int(history_every)
@@ -118,9 +136,17 @@ class ESMNCore:
         (1,D) or None, "match": LoopClosureMatch or None, "corrected": bool, "pose": (3,) measured pose}."""
         d = delta.reshape(1, 3).to(frame.dtype)
         self.pose = compose(self.pose, d[0].detach().double().cpu().numpy())
-        self.state, local = self.bvu.step(self.state, frame, d)
         self.memory.move(d)
-        self.memory.write_local(local)
+        if self.state_from_memory:
+            n, k = self.bvu.map_size, self.bvu.state_channels
+            prev = self.memory.read_local(n, n, 0, k)
+            value, conf = self.bvu.observe(frame)
+            self.state = self.bvu.merge(prev.to(value.dtype), value, conf)
+            local = self.bvu.read_belief(self.state)
+            self.memory.write_local(self.state, read=prev)
+        else:
+            self.state, local = self.bvu.step(self.state, frame, d)
+            self.memory.write_local(local)
         emb, match, corrected = None, None, False
         if self.place_net is not None:
             emb = self.place_net(frame)
@@ -174,6 +200,7 @@ ESMN_DEFAULTS: dict[str, Any] = dict(
     memory="world", memory_size=500, store_embeddings=True,
     loop_closure=True, radius_m=float(np.sqrt(10.0)), recent_window=80, alpha=0.9,
     corrector="none", corrector_kwargs=None, history=4, history_every=16, correct_size=64, correct_gap=80,
+    state_from_memory=True,
 )
 
 
@@ -204,11 +231,13 @@ def build_core(parts: dict[str, nn.Module | None], h: dict[str, Any], device=Non
     """An ESMNCore around ``parts`` with the memory and detector of settings ``h``."""
     h = {**ESMN_DEFAULTS, **h}
     cell = h["map_extent"] / h["map_size"]
+    k = parts["bvu"].state_channels if h["state_from_memory"] else 1
     mem = build_memory(h["memory"], h["memory_size"], cell, h["pu_dim"],
-                       h["store_embeddings"] and parts["place_net"] is not None, device=device)
+                       h["store_embeddings"] and parts["place_net"] is not None, device=device, map_channels=k)
     det = None
     if h["loop_closure"] and parts["place_net"] is not None:
         det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=h["radius_m"], recent_window=h["recent_window"],
                                   alpha=h["alpha"])
     return ESMNCore(parts["bvu"], parts["place_net"], mem, det, parts["corrector"], h["distance"], h["history"],
-                    h["history_every"], h["store_embeddings"], h["correct_size"], h["correct_gap"])
+                    h["history_every"], h["store_embeddings"], h["correct_size"], h["correct_gap"],
+                    h["state_from_memory"])
