@@ -92,7 +92,12 @@ class BVU(nn.Module):
         """
         prev = self.make_state(teacher_state, like=state) if teacher_state is not None else state
         warped = warp_map(prev, delta, self.map_extent)
-        value, conf = self.observe(frame)
+        return self.merge_observation(warped, *self.observe(frame))
+
+    def merge_observation(self, warped: torch.Tensor, value: torch.Tensor,
+                          conf: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """The merge U of eq. 1 on an already warped previous state (B,K,N*u,N*u) and a mapper output from
+        ``observe``. Returns (state_t, belief_t (B,N,N))."""
         new = self.merge(warped, value.to(warped.dtype), None if conf is None else conf.to(warped.dtype))
         return new, self.read_belief(new)
 

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from esm_lit.geometry import compose
+from esm_lit.geometry import compose, warp_map
 from esm_lit.models import BVU
 from esm_lit.models.corrector import MapCorrector
 from esm_lit.models.grid_memory import EgocentricMemory, ExpandableMemory, WorldMemory
@@ -137,15 +137,14 @@ class ESMNCore:
         d = delta.reshape(1, 3).to(frame.dtype)
         self.pose = compose(self.pose, d[0].detach().double().cpu().numpy())
         self.memory.move(d)
+        value, conf = self.bvu.observe(frame)
         if self.state_from_memory:
             n, k = self.bvu.map_size, self.bvu.state_channels
             prev = self.memory.read_local(n, n, 0, k)
-            value, conf = self.bvu.observe(frame)
-            self.state = self.bvu.merge(prev.to(value.dtype), value, conf)
-            local = self.bvu.read_belief(self.state)
+            self.state, local = self.bvu.merge_observation(prev.to(value.dtype), value, conf)
             self.memory.write_local(self.state, read=prev)
         else:
-            self.state, local = self.bvu.step(self.state, frame, d)
+            self.state, local = self.bvu.merge_observation(warp_map(self.state, d, self.bvu.map_extent), value, conf)
             self.memory.write_local(local)
         emb, match, corrected = None, None, False
         if self.place_net is not None:
@@ -202,6 +201,8 @@ ESMN_DEFAULTS: dict[str, Any] = dict(
     corrector="none", corrector_kwargs=None, history=4, history_every=16, correct_size=64, correct_gap=80,
     state_from_memory=True,
 )
+#: correctors: "none" or the paper's learned "3dcnn"
+CORRECTORS = ("none", "3dcnn")
 
 
 def build_parts(h: dict[str, Any]) -> dict[str, nn.Module | None]:
@@ -222,8 +223,8 @@ def build_parts(h: dict[str, Any]) -> dict[str, nn.Module | None]:
     corrector = None
     if h["corrector"] == "3dcnn":
         corrector = MapCorrector(**(h["corrector_kwargs"] or {}))
-    elif h["corrector"] not in (None, "none"):
-        raise ValueError(f"corrector={h['corrector']!r}: choose 'none' or '3dcnn'")
+    elif h["corrector"] not in (None, *CORRECTORS):
+        raise ValueError(f"corrector={h['corrector']!r}: choose one of {list(CORRECTORS)}")
     return {"bvu": bvu, "place_net": place_net, "corrector": corrector}
 
 
