@@ -11,6 +11,7 @@ delta_measured    (1,T,3) float32       measured (noisy) egomotion, delta_measur
 pose              (1,T,3) float32       true world poses (x, y, theta)
 place_label       (1,T) int64           decal id per step, -1 if none
 local_map         (1,T,N,N) float32     current-step GT free fraction in [0, 1]
+accum_map         (1,T,N,N) float32     (with global_free_at) free fraction seen in the last k steps, frame of t
 global_free       (1,Hg,Wg) float32     world-frame GT free fraction over the episode, [0, 1]
 global_free_steps (1,K) int64           (optional) steps t_k of global_free_at
 global_free_at    (1,K,Hg,Wg) float32   (optional) world-frame GT free fraction seen in steps [0, t_k)
@@ -66,6 +67,8 @@ class LongEpisodeDataset(Dataset):
         out["place_label"] = (torch.from_numpy(np.asarray(a["place_label"][sl], dtype=np.int64))
                               if "place_label" in a else torch.full((T,), -1, dtype=torch.long))
         out["local_map"] = maps_to_tensor(a["local_map"][sl])
+        if "global_free_at" in a and "global_free_steps" in a:
+            out["accum_map"] = maps_to_tensor(a["accum_map"][sl])
         out["global_free"] = maps_to_tensor(a["global_free"])
         if "global_free_at" in a and "global_free_steps" in a:
             out["global_free_steps"] = torch.from_numpy(np.asarray(a["global_free_steps"], dtype=np.int64))

@@ -10,3 +10,4 @@ loop_closure_steps: 2000
 maps:
   window_stride: 0
   global_steps: [448, 1580]   # also store the world GT seen by these steps (Table I's t)
+  global_every: 32            # ... and every 32 steps (the ESMN fine-tuning target: seen up to t)

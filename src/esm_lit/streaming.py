@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from esm_lit.systems.esmn_core import ESMN_DEFAULTS, PARTS_PREFIXES, build_core, build_parts
+from esm_lit.systems.esmn_core import ESMN_DEFAULTS, build_core, parts_from_checkpoint
 from esm_lit.systems.preprocess import frames_to_network
 
 
@@ -55,18 +55,7 @@ class ESMNStream:
     def from_checkpoint(cls, path: str | os.PathLike, device: str = "cpu", **overrides: Any) -> "ESMNStream":
         """Build from an ESMNSystem checkpoint (read with ``weights_only=True``); ``overrides`` change settings
         that hold no weights (memory kind and size, alpha, radius_m, recent_window, ...)."""
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-        if "hyper_parameters" not in ckpt or "state_dict" not in ckpt:
-            raise ValueError(f"{path}: not a Lightning checkpoint of ESMNSystem (no hyper_parameters/state_dict)")
-        h = {k: v for k, v in ckpt["hyper_parameters"].items() if k in ESMN_DEFAULTS}
-        h.update(overrides)
-        parts = build_parts(h)
-        sd = ckpt["state_dict"]
-        for name, prefix in PARTS_PREFIXES.items():
-            if parts[name] is None:
-                continue
-            sub = {k[len(prefix):]: v for k, v in sd.items() if k.startswith(prefix)}
-            parts[name].load_state_dict(sub, strict=True)
+        parts, h = parts_from_checkpoint(path, **overrides)
         return cls(parts, h, device=device)
 
     def reset(self, start_pose=(0.0, 0.0, 0.0)) -> None:

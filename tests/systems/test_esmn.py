@@ -110,6 +110,7 @@ def test_bad_settings_name_the_key():
         ESMNSystem(**SMALL, corrector="unet")
     with pytest.raises(ValueError, match="egomotion='gps'"):
         ESMNSystem(**SMALL, egomotion="gps")
+    assert ESMNSystem(**SMALL, egomotion="True").hparams.egomotion == "true"  # Hydra's `model.egomotion=true`
 
 
 def test_corrections_are_spaced_and_see_only_the_central_window():

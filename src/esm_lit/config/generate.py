@@ -48,6 +48,7 @@ class MapsConfig:
     global_supersample: int = 4            # sub-cells per side for the world-frame maps
     global_margin_m: float = 1.0           # grid margin around the world's bounds (m)
     global_steps: list[int] = field(default_factory=list)  # also store the world map seen in steps [0, t)
+    global_every: int = 0                  # ... and at every multiple of this many steps (0 = none)
 
 
 @dataclass
@@ -198,6 +199,7 @@ def check_config(cfg: Any) -> None:
     _need(m.global_margin_m >= 0, "dataset.maps.global_margin_m", m.global_margin_m, ">= 0 metres")
     _need(all(int(t) >= 1 for t in m.global_steps), "dataset.maps.global_steps", list(m.global_steps),
           "a list of steps >= 1")
+    _need(m.global_every >= 0, "dataset.maps.global_every", m.global_every, ">= 0 steps")
     from esm_lit.sim.noise import NoiseSpec
     from esm_lit.sim.trajectory import TrajectorySpec, check_trajectory
     tr = d.trajectory

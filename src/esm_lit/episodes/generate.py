@@ -219,7 +219,9 @@ def make_episode(job: EpisodeJob, d: dict, batch_size: int = 256, twod3ds_out: s
     cell = float(m["global_cell_m"])
     shape, origin = grid_frame(world, cell, float(m["global_margin_m"]))
     arrays["global_free"] = gt.to_uint8(gt.world_free_map(polys, origin, shape, cell, int(m["global_supersample"])))
-    steps_seen = sorted({min(int(t), T) for t in (m.get("global_steps") or [])})
+    every = int(m.get("global_every") or 0)
+    steps_seen = sorted({min(int(t), T) for t in (m.get("global_steps") or [])}
+                        | (set(range(every, T + 1, every)) if every > 0 else set()))
     if steps_seen:
         arrays["global_free_steps"] = np.asarray(steps_seen, np.int32)
         arrays["global_free_at"] = gt.to_uint8(gt.world_free_map(polys, origin, shape, cell,

@@ -7,7 +7,9 @@ episode (``LongEpisodeDataModule``; the HDU reports ``delta_measured``):
   capacity gives the row "t > model's capacity" (no numbers), as the paper;
 * "LSTM Direct" (``lstm_ckpt``, a ``LSTMDirectSystem``): its egocentric global map after t steps;
 * "HDU+BVU": the BVU integrated into the GU memory, no loop closure;
-* "HDU+BVU+PU+GU": the full ESMN (loop closure with the Place Unit, correction with the MapCorrector when given).
+* "HDU+BVU+PU+GU": the full ESMN (loop closure with the Place Unit, correction with the MapCorrector when given):
+  the fine-tuned composite of ``esmn_ckpt`` (an ESMNSystem checkpoint) when given, else the pretrained parts
+  ``bvu_ckpt`` + ``pu_ckpt`` (+ ``corrector_ckpt``).
 
 ``egomotion="true"`` feeds the true egomotion instead (the noise-free ceiling of the integrating models).
 
@@ -36,7 +38,7 @@ from esm_lit.metrics import map_correlation as _mc, map_mse as _mm, map_mutual_i
 from esm_lit.models.corrector import MapCorrector
 from esm_lit.systems._build import bvu_from_checkpoint
 from esm_lit.systems.checkpoints import load_prefixed
-from esm_lit.systems.esmn_core import build_core
+from esm_lit.systems.esmn_core import build_core, parts_from_checkpoint
 from esm_lit.systems.targets import world_windows
 
 COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "note"]
@@ -93,9 +95,23 @@ def _baseline_maps(name: str, sys, frames: torch.Tensor, ts: list[int]) -> dict[
     return {t: maps[:, t - 1] for t in ts}
 
 
-def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, settings):
+def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings):
+    """{row name: (parts, settings)}: HDU+BVU from the BVU checkpoint, the full model from esmn_ckpt or the parts."""
     bvu = bvu_from_checkpoint(bvu_ckpt)
-    out = {"HDU+BVU": {"bvu": bvu, "place_net": None, "corrector": None}}
+    out = {"HDU+BVU": ({"bvu": bvu, "place_net": None, "corrector": None}, settings)}
+    if esmn_ckpt is not None:
+        parts, h = parts_from_checkpoint(esmn_ckpt)
+        if (h["map_size"], h["map_extent"], h["image_size"]) != (settings["map_size"], settings["map_extent"],
+                                                                   getattr(bvu.mapper, "image_size", h["image_size"])):
+            raise ValueError(f"{esmn_ckpt}: its local maps / frames ({h['map_size']} cells, {h['map_extent']} m, "
+                             f"{h['image_size']} px) differ from the BVU checkpoint {bvu_ckpt}'s")
+        for p in parts.values():
+            if p is not None:
+                p.eval()
+        keep = ("mapper", "merge", "lam", "image_size", "map_size", "map_extent", "state_upsample", "place_net",
+                "pu_dim", "distance", "corrector", "state_from_memory")
+        out["HDU+BVU+PU+GU"] = (parts, {**settings, **{k: h[k] for k in keep}, "store_embeddings": False})
+        return out
     if pu_ckpt is not None:
         pu = place_unit(pu_ckpt)
         corrector = None
@@ -104,15 +120,15 @@ def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, settings):
             corrector = MapCorrector(width=h["width"], depth=h["depth"])
             load_prefixed(corrector, corrector_ckpt, "corrector.")
             corrector.eval()
-        settings["distance"] = pu.distance
-        out["HDU+BVU+PU+GU"] = {"bvu": bvu, "place_net": pu.net, "corrector": corrector}
+        out["HDU+BVU+PU+GU"] = ({"bvu": bvu, "place_net": pu.net, "corrector": corrector},
+                                {**settings, "distance": pu.distance})
     return out
 
 
 @torch.no_grad()
 def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: str | Path | None = None,
         corrector_ckpt: str | Path | None = None, lstm_ckpt: str | Path | None = None,
-        cnn3d_ckpt: str | Path | None = None, t_values: tuple[int, ...] = (448, 1580), split: str = "test",
+        cnn3d_ckpt: str | Path | None = None, esmn_ckpt: str | Path | None = None, t_values: tuple[int, ...] = (448, 1580), split: str = "test",
         memory: str = "world", memory_size: int = 200, alpha: float = 0.9, radius_m: float = float(np.sqrt(10)),
         recent_window: int = 80, history: int = 4, history_every: int = 16, correct_size: int | None = 64,
         correct_gap: int = 80, state_from_memory: bool = True, egomotion: str = "measured", gt: str = "seen",
@@ -133,7 +149,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                     correct_size=correct_size, correct_gap=correct_gap, state_from_memory=state_from_memory,
                     map_extent=bvu_h["map_extent"], map_size=bvu_h["map_size"], store_embeddings=False,
                     pu_dim=128)
-    models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, settings)
+    models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings)
     baselines = _baselines(lstm_ckpt, cnn3d_ckpt)
     for name, b in baselines.items():
         if b.hparams.image_size != bvu_h["image_size"]:
@@ -167,11 +183,8 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                                                      + [float("nan")])
                 if e == 0:
                     shown[(t, name)] = g.numpy()
-        for name, parts in models.items():
-            if parts["place_net"] is not None:
-                settings["pu_dim"] = int(parts["place_net"](torch.zeros(1, 3, bvu_h["image_size"],
-                                                                       bvu_h["image_size"])).shape[1])
-            core = build_core(parts, settings)
+        for name, (parts, h) in models.items():
+            core = build_core(parts, h)
             core.reset(batch["pose"][0, 0].double().numpy())
             for t in range(1, T + 1):
                 core.step(batch["frames"][:, t - 1], batch[delta_key][:, t - 1])

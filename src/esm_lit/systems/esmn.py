@@ -9,7 +9,9 @@ Batches: ``LongEpisodeDataModule`` (batch size 1): ``frames`` (1,T,3,S,S), ``del
 
 Fine-tuning: truncated BPTT by manual optimization over ``tbptt_k``-step chunks (BVU state and memory detached
 between chunks, one optimizer step per chunk, gradients clipped by hand, loss logged once per batch). The loss at
-step t is the L2 between the local belief m_t and the GT world map cut out at the true pose (``targets.world_windows``).
+step t is the L2 between the local belief m_t and the GT of what had been seen by t, cut out at the true pose
+(``targets.seen_windows``; episodes generated without ``dataset.maps.global_every`` fall back to the whole
+episode's world map, ``targets.world_windows``).
 Validation/test: the whole episode without gradients; ``stage/loss`` is the training loss over all its steps,
 ``stage/global_mse`` and ``stage/global_corr`` compare the final
 egocentric global map with the GT cut out at the true final pose; ``stage/loop_closures`` counts detections.
@@ -25,7 +27,7 @@ from torchmetrics import MeanMetric, MeanSquaredError, PearsonCorrCoef
 from esm_lit.systems._optim import adam_with_schedule, check_choice, chunk_slices, manual_step
 from esm_lit.systems.checkpoints import load_prefixed
 from esm_lit.systems.esmn_core import ESMN_DEFAULTS, ESMNCore, build_core, build_parts
-from esm_lit.systems.targets import world_windows
+from esm_lit.systems.targets import seen_windows, world_windows
 
 PARTS = ("bvu", "place_net", "corrector")
 
@@ -58,7 +60,8 @@ class ESMNSystem(L.LightningModule):
         super().__init__()
         self.save_hyperparameters()
         self.automatic_optimization = False
-        check_choice(egomotion, ("measured", "true"), "egomotion")
+        # `model.egomotion=true` on the command line arrives as a YAML boolean (a str field then holds "True")
+        self.hparams.egomotion = check_choice(str(egomotion).lower(), ("measured", "true"), "egomotion")
         check_choice(schedule, ("none", "step"), "schedule")
         settings = self.settings()
         parts = build_parts(settings)
@@ -111,6 +114,12 @@ class ESMNSystem(L.LightningModule):
         return world_windows(batch["global_free"][0], poses, batch["global_origin"][0],
                              float(batch["global_cell"][0]), size, cell)
 
+    def _local_targets(self, batch: dict, cell: float) -> torch.Tensor:
+        """(T,N,N) the local-map targets: what was seen by each step (``targets.seen_windows``) when the episode
+        stores it, else the whole episode's world map cut out at the true poses."""
+        seen = seen_windows(batch, self.hparams.map_size, cell)
+        return seen if seen is not None else self._targets(batch, batch["pose"][0], self.hparams.map_size, cell)
+
     def on_train_batch_start(self, batch: dict, batch_idx: int) -> None:
         self._freeze_modes()  # Lightning restores recorded module modes at fit start; re-apply every batch
 
@@ -122,7 +131,7 @@ class ESMNSystem(L.LightningModule):
             raise ValueError(f"ESMNSystem runs one episode per batch (batch size 1), got {frames.shape[0]}")
         T = frames.shape[1]
         cell = self.hparams.map_extent / self.hparams.map_size
-        target = self._targets(batch, batch["pose"][0], self.hparams.map_size, cell).to(frames.dtype)
+        target = self._local_targets(batch, cell).to(frames.dtype)
         self.core.reset(batch["pose"][0, 0].detach().double().cpu().numpy())
         total = frames.new_zeros(())
         for sl in chunk_slices(T, self.hparams.tbptt_k):
@@ -137,7 +146,7 @@ class ESMNSystem(L.LightningModule):
     def _eval(self, batch: dict, stage: str) -> None:
         out = self(batch["frames"], self._delta(batch), batch["pose"][0, 0].detach().double().cpu().numpy())
         cell = self.hparams.map_extent / self.hparams.map_size
-        local_gt = self._targets(batch, batch["pose"][0], self.hparams.map_size, cell)
+        local_gt = self._local_targets(batch, cell)
         getattr(self, f"{stage}_loss").update(F.mse_loss(out["local"][0].float(), local_gt.float()))
         self.log(f"{stage}/loss", getattr(self, f"{stage}_loss"), prog_bar=True, batch_size=1)
         gt = self._targets(batch, batch["pose"][0, -1:], self.hparams.memory_size, cell)

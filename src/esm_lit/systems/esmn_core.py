@@ -228,6 +228,23 @@ def build_parts(h: dict[str, Any]) -> dict[str, nn.Module | None]:
     return {"bvu": bvu, "place_net": place_net, "corrector": corrector}
 
 
+def parts_from_checkpoint(path, **overrides: Any) -> tuple[dict[str, nn.Module | None], dict[str, Any]]:
+    """The parts and settings of an ESMNSystem checkpoint (read with ``weights_only=True``; every part loaded with
+    strict keys). ``overrides`` change settings that hold no weights (memory kind and size, alpha, ...)."""
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    if "hyper_parameters" not in ckpt or "state_dict" not in ckpt:
+        raise ValueError(f"{path}: not a Lightning checkpoint of ESMNSystem (no hyper_parameters/state_dict)")
+    h = {k: v for k, v in ckpt["hyper_parameters"].items() if k in ESMN_DEFAULTS}
+    h.update(overrides)
+    parts = build_parts(h)
+    sd = ckpt["state_dict"]
+    for name, prefix in PARTS_PREFIXES.items():
+        if parts[name] is not None:
+            parts[name].load_state_dict({k[len(prefix):]: v for k, v in sd.items() if k.startswith(prefix)},
+                                        strict=True)
+    return parts, h
+
+
 def build_core(parts: dict[str, nn.Module | None], h: dict[str, Any], device=None) -> ESMNCore:
     """An ESMNCore around ``parts`` with the memory and detector of settings ``h``."""
     h = {**ESMN_DEFAULTS, **h}

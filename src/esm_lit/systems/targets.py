@@ -37,3 +37,31 @@ def world_windows(world: torch.Tensor, poses: np.ndarray | torch.Tensor, origin,
     out = F.grid_sample(w.expand(p.shape[0], 1, *world.shape[-2:]), grid, mode="bilinear", padding_mode="zeros",
                         align_corners=False)
     return out[:, 0]
+
+
+def seen_windows(batch: dict, size: int, cell: float) -> torch.Tensor | None:
+    """What the agent had seen by each step, as egocentric windows at the true poses: (T, size, size), or None when
+    the LongEpisodeDataModule batch lacks ``global_free_at`` / ``accum_map``.
+
+    Step t (0-based) has seen steps [0, t]. With snapshots ``global_free_at[k]`` of steps [0, s_k) and the
+    accumulated map of the last k_acc steps ``accum_map[t]`` (steps [t - k_acc + 1, t], frame of t), the seen map is
+    the union of the latest snapshot s_k <= t + 1 and ``accum_map[t]``, exact whenever t + 1 - s_k <= k_acc (cells
+    are merged by max, a lower bound of the union's free fraction). Snapshot steps come from
+    ``dataset.maps.global_steps`` / ``global_every``; steps before the first snapshot use ``accum_map`` alone.
+    """
+    if "global_free_at" not in batch or "accum_map" not in batch:
+        return None
+    steps = batch["global_free_steps"][0].tolist()
+    poses, accum = batch["pose"][0], batch["accum_map"][0]
+    T = poses.shape[0]
+    out = accum.clone().float()
+    if accum.shape[-1] != size:
+        raise ValueError(f"accum_map has {accum.shape[-1]} cells, the target {size}: generate the data with the "
+                         f"model's local map size")
+    k_of_t = np.searchsorted(np.asarray(steps), np.arange(1, T + 1), side="right") - 1  # latest s_k <= t + 1
+    origin, wcell = batch["global_origin"][0], float(batch["global_cell"][0])
+    for k in np.unique(k_of_t[k_of_t >= 0]):
+        ts = np.nonzero(k_of_t == k)[0]
+        win = world_windows(batch["global_free_at"][0, k].float(), poses[ts], origin, wcell, size, cell)
+        out[ts] = torch.maximum(out[ts], win.to(out.dtype))
+    return out
