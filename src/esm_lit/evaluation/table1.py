@@ -7,9 +7,9 @@ episode (``LongEpisodeDataModule``; the HDU reports ``delta_measured``):
   capacity gives the row "t > model's capacity" (no numbers), as the paper;
 * "LSTM Direct" (``lstm_ckpt``, a ``LSTMDirectSystem``): its egocentric global map after t steps;
 * "HDU+BVU": the BVU integrated into the GU memory, no loop closure;
-* "HDU+BVU+PU+GU": the full ESMN (loop closure with the Place Unit, correction with the MapCorrector when given):
-  the fine-tuned composite of ``esmn_ckpt`` (an ESMNSystem checkpoint) when given, else the pretrained parts
-  ``bvu_ckpt`` + ``pu_ckpt`` (+ ``corrector_ckpt``).
+* "HDU+BVU+PU+GU": the full ESMN (loop closure with the Place Unit, correction with the MapCorrector when given)
+  assembled from the pretrained parts ``bvu_ckpt`` + ``pu_ckpt`` (+ ``corrector_ckpt``);
+* "HDU+BVU+PU+GU (fine-tuned)": the fine-tuned composite of ``esmn_ckpt`` (an ESMNSystem checkpoint).
 
 ``egomotion="true"`` feeds the true egomotion instead (the noise-free ceiling of the integrating models).
 
@@ -44,6 +44,8 @@ from esm_lit.systems.targets import world_windows
 COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "note"]
 #: row order of the table (the paper's)
 MODEL_ORDER = ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU")
+FINE_TUNED = "HDU+BVU+PU+GU (fine-tuned)"
+ROW_ORDER = (*MODEL_ORDER, FINE_TUNED)
 
 
 def resample_centred(maps: torch.Tensor, src_extent: float, size: int, extent: float) -> torch.Tensor:
@@ -96,7 +98,8 @@ def _baseline_maps(name: str, sys, frames: torch.Tensor, ts: list[int]) -> dict[
 
 
 def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings):
-    """{row name: (parts, settings)}: HDU+BVU from the BVU checkpoint, the full model from esmn_ckpt or the parts."""
+    """{row name: (parts, settings)}: HDU+BVU from the BVU checkpoint, the full model from the parts and from
+    esmn_ckpt."""
     bvu = bvu_from_checkpoint(bvu_ckpt)
     out = {"HDU+BVU": ({"bvu": bvu, "place_net": None, "corrector": None}, settings)}
     if esmn_ckpt is not None:
@@ -110,8 +113,7 @@ def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings):
                 p.eval()
         keep = ("mapper", "merge", "lam", "image_size", "map_size", "map_extent", "state_upsample", "place_net",
                 "pu_dim", "distance", "corrector", "state_from_memory")
-        out["HDU+BVU+PU+GU"] = (parts, {**settings, **{k: h[k] for k in keep}, "store_embeddings": False})
-        return out
+        out[FINE_TUNED] = (parts, {**settings, **{k: h[k] for k in keep}, "store_embeddings": False})
     if pu_ckpt is not None:
         pu = place_unit(pu_ckpt)
         corrector = None
@@ -122,7 +124,7 @@ def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings):
             corrector.eval()
         out["HDU+BVU+PU+GU"] = ({"bvu": bvu, "place_net": pu.net, "corrector": corrector},
                                 {**settings, "distance": pu.distance})
-    return out
+    return dict(sorted(out.items(), key=lambda kv: ROW_ORDER.index(kv[0])))
 
 
 @torch.no_grad()
@@ -196,7 +198,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                     if e == 0:
                         shown[(t, name)], shown[(t, "GT")] = g.numpy(), gt.numpy()
     rows = []
-    keys = sorted(set(per) | set(notes), key=lambda k: (k[0], MODEL_ORDER.index(k[1])))
+    keys = sorted(set(per) | set(notes), key=lambda k: (k[0], ROW_ORDER.index(k[1])))
     for t, name in keys:
         if (t, name) not in per:
             rows.append([t, name, 0, float("nan"), float("nan"), float("nan"), float("nan"), notes[(t, name)]])
@@ -209,7 +211,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                 title="Table I: global maps with noisy egomotion (egocentric, vs GT at the true pose)")
     if shown:
         ts = sorted({t for t, _ in shown})
-        names = ["GT"] + [m for m in MODEL_ORDER if any((t, m) in shown for t in ts)]
+        names = ["GT"] + [m for m in ROW_ORDER if any((t, m) in shown for t in ts)]
         fig = new_figure(2.6 * len(ts), 2.6 * len(names))
         for i, name in enumerate(names):
             for j, t in enumerate(ts):

@@ -34,6 +34,7 @@ def eval_stages() -> list:
         Stage("eval_table1", "eval", _ev("table1", lambda c: [
             f"root={c.data / 'maze_long'}", f"bvu_ckpt={c.ckpt('train_bvu')}", f"pu_ckpt={c.ckpt('pretrain_pu')}",
             f"corrector_ckpt={c.ckpt('pretrain_corrector')}",
-            *c.ckpt_args(lstm_ckpt="train_lstm_direct", cnn3d_ckpt="train_cnn3d_direct")]),
+            *c.ckpt_args(lstm_ckpt="train_lstm_direct", cnn3d_ckpt="train_cnn3d_direct",
+                         esmn_ckpt="finetune_esmn")]),
               needs=("train_bvu", "pretrain_pu", "pretrain_corrector")),
     ]
