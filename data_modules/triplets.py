@@ -5,11 +5,16 @@ A batch: ``anchor``, ``positive``, ``negative`` (B,3,S,S) float32 in [-1, 1], pl
 
 Sampling, within the anchor's world (all episodes of that world in the split):
 
-* positive: a view whose position is within ``r_pos`` metres of the anchor's (any heading), not the anchor itself,
-  and at least ``min_time_gap`` steps away when it comes from the same episode;
+* positive: a view whose position is within ``r_pos`` metres of the anchor's (any heading, or within
+  ``max_heading_deg`` degrees of the anchor's heading when given: views that share their field of view), not the
+  anchor itself, and at least ``min_time_gap`` steps away when it comes from the same episode;
 * negative: a view farther than ``r_neg`` metres; when ``digits_negative`` and the anchor sees a decal
   (place_label >= 0), the negative must see a different one (or none). ``hard_negatives``: only negatives within
-  ``r_neg + hard_band`` metres (the nearest wrong places), when the world has any.
+  ``r_neg + hard_band`` metres (the nearest wrong places), when the world has any; ``hard_fraction`` < 1 draws
+  that share of the triplets from the band and the rest from every negative.
+
+``augment`` (training only): each of the three views is mirrored left-right with probability 1/2 (from the same
+seeded generator), so the embedding cannot rely on which side of the corridor a wall is on.
 
 Anchors without a valid positive or negative are left out. Training draws fresh positives/negatives every epoch
 from (seed, epoch, index); val/test triplets depend on (seed, index) only.
@@ -34,15 +39,21 @@ class TripletDataset(Dataset):
 
     def __init__(self, root: Path, split: str, r_pos: float, r_neg: float, image_size: int, seed: int,
                  train: bool, digits_negative: bool = True, hard_negatives: bool = False, hard_band: float = 2.0,
-                 min_time_gap: int = 5):
+                 min_time_gap: int = 5, max_heading_deg: float | None = None, hard_fraction: float = 1.0,
+                 augment: bool = False):
         if not 0 < r_pos <= r_neg:
             raise ValueError(f"data.r_pos ({r_pos}) must be > 0 and <= data.r_neg ({r_neg})")
+        if max_heading_deg is not None and not 0 < max_heading_deg <= 180:
+            raise ValueError(f"data.max_heading_deg ({max_heading_deg}) must be in (0, 180] or null")
+        if not 0 <= hard_fraction <= 1:
+            raise ValueError(f"data.hard_fraction ({hard_fraction}) must be in [0, 1]")
         folders, metas = split_episodes(root, split)
         self.store = EpisodeStore(folders, metas)
         self.image_size, self.seed, self.train = int(image_size), int(seed), bool(train)
         self.r_pos, self.r_neg, self.hard_band = float(r_pos), float(r_neg), float(hard_band)
         self.digits_negative, self.hard_negatives = bool(digits_negative), bool(hard_negatives)
-        ep, step, xy, label, world = [], [], [], [], []
+        self.hard_fraction, self.augment = float(hard_fraction), bool(augment) and bool(train)
+        ep, step, xy, yaw, label, world = [], [], [], [], [], []
         world_ids: dict[str, int] = {}
         for e, folder in enumerate(folders):
             a = self.store.arrays(e)
@@ -50,10 +61,11 @@ class TripletDataset(Dataset):
             ep.append(np.full(T, e))
             step.append(np.arange(T))
             xy.append(np.asarray(a["pose"][:, :2], dtype=np.float64))
+            yaw.append(np.asarray(a["pose"][:, 2], dtype=np.float64))
             label.append(np.asarray(a["place_label"], dtype=np.int64) if "place_label" in a else np.full(T, -1))
             world.append(np.full(T, world_ids.setdefault(metas[e]["world"]["name"], len(world_ids))))
         self.ep, self.step, self.xy = np.concatenate(ep), np.concatenate(step), np.concatenate(xy)
-        self.label, world = np.concatenate(label), np.concatenate(world)
+        self.yaw, self.label, world = np.concatenate(yaw), np.concatenate(label), np.concatenate(world)
         self.pools: list[np.ndarray] = []      # per world: global frame ids
         self.positives: list[np.ndarray] = []  # per anchor: candidate frame ids
         self.anchor_pool: list[int] = []
@@ -64,6 +76,8 @@ class TripletDataset(Dataset):
             for j, near in zip(pool, tree.query_ball_point(self.xy[pool], r=self.r_pos)):
                 cand = pool[np.asarray(near, dtype=np.int64)]
                 cand = cand[(self.ep[cand] != self.ep[j]) | (np.abs(self.step[cand] - self.step[j]) >= min_time_gap)]
+                if max_heading_deg is not None:
+                    cand = cand[heading_difference(self.yaw[cand], self.yaw[j]) <= np.deg2rad(max_heading_deg)]
                 if cand.size and self._negatives(j, pool).size:
                     anchors.append(j)
                     self.positives.append(cand)
@@ -74,15 +88,16 @@ class TripletDataset(Dataset):
             raise EpisodeError(f"{root / split}: no anchor has a positive within r_pos={r_pos} m (>= {min_time_gap} "
                                f"steps apart) and a negative beyond r_neg={r_neg} m")
 
-    def _negatives(self, j: int, pool: np.ndarray) -> np.ndarray:
+    def _negatives(self, j: int, pool: np.ndarray, hard: bool | None = None) -> np.ndarray:
+        """Negative candidates of anchor ``j``; ``hard`` (default ``hard_negatives``): only the band's, if any."""
         d = np.hypot(*(self.xy[pool] - self.xy[j]).T)
         ok = d > self.r_neg
         if self.digits_negative and self.label[j] >= 0:
             ok &= self.label[pool] != self.label[j]
-        if self.hard_negatives:
-            hard = ok & (d <= self.r_neg + self.hard_band)
-            if hard.any():
-                ok = hard
+        if self.hard_negatives if hard is None else hard:
+            band = ok & (d <= self.r_neg + self.hard_band)
+            if band.any():
+                ok = band
         return pool[ok]
 
     def __len__(self) -> int:
@@ -90,23 +105,36 @@ class TripletDataset(Dataset):
 
     def triplet(self, k: int) -> tuple[int, int, int]:
         """Global frame ids (anchor, positive, negative) of sample ``k`` (an EpochSampler index)."""
+        return self._draw(k)[0]
+
+    def _draw(self, k: int) -> tuple[tuple[int, int, int], np.ndarray]:
+        """(anchor, positive, negative) frame ids of sample ``k`` and which of the three to mirror (3,) bool."""
         epoch, i = decode_index(k, len(self.anchors))
         rng = np.random.default_rng([self.seed, epoch if self.train else 0, i])
         j = int(self.anchors[i])
         pos = self.positives[i]
-        neg = self._negatives(j, self.pools[self.anchor_pool[i]])
-        return j, int(pos[rng.integers(pos.size)]), int(neg[rng.integers(neg.size)])
+        hard = self.hard_negatives and (self.hard_fraction >= 1.0 or rng.random() < self.hard_fraction)
+        neg = self._negatives(j, self.pools[self.anchor_pool[i]], hard)
+        ids = (j, int(pos[rng.integers(pos.size)]), int(neg[rng.integers(neg.size)]))
+        flip = rng.random(3) < 0.5 if self.augment else np.zeros(3, bool)
+        return ids, flip
 
     def _frame(self, g: int) -> torch.Tensor:
         frames = self.store.arrays(int(self.ep[g]))["frames"]
         return frames_to_tensor(frames[int(self.step[g])][None], self.image_size)[0]
 
     def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
-        ids = self.triplet(k)
-        out = {name: self._frame(g) for name, g in zip(("anchor", "positive", "negative"), ids)}
+        ids, flip = self._draw(k)
+        out = {name: self._frame(g).flip(-1) if f else self._frame(g)
+               for name, g, f in zip(("anchor", "positive", "negative"), ids, flip)}
         for name, g in zip(("anchor_idx", "positive_idx", "negative_idx"), ids):
             out[name] = torch.tensor([self.ep[g], self.step[g]], dtype=torch.long)
         return out
+
+
+def heading_difference(a: np.ndarray, b: np.ndarray | float) -> np.ndarray:
+    """Absolute heading difference in radians, wrapped to [0, pi]."""
+    return np.abs((np.asarray(a) - b + np.pi) % (2 * np.pi) - np.pi)
 
 
 class TripletDataModule(EpisodeDataModuleBase, L.LightningDataModule):
@@ -114,16 +142,19 @@ class TripletDataModule(EpisodeDataModuleBase, L.LightningDataModule):
 
     def __init__(self, root: str | None = None, r_pos: float = 1.0, r_neg: float = 3.0, batch_size: int = 32,
                  digits_negative: bool = True, hard_negatives: bool = False, hard_band: float = 2.0,
-                 min_time_gap: int = 5, image_size: int = 64, num_workers: int = 0, seed: int = 0,
+                 min_time_gap: int = 5, max_heading_deg: float | None = None, hard_fraction: float = 1.0,
+                 augment: bool = False, image_size: int = 64, num_workers: int = 0, seed: int = 0,
                  train_split: str | None = "train", val_split: str | None = "val", test_split: str | None = "test",
                  predict_split: str | None = "test"):
         super().__init__()
         self.root, self.r_pos, self.r_neg, self.batch_size = root, r_pos, r_neg, batch_size
         self.digits_negative, self.hard_negatives, self.hard_band = digits_negative, hard_negatives, hard_band
         self.min_time_gap, self.image_size, self.num_workers, self.seed = min_time_gap, image_size, num_workers, seed
+        self.max_heading_deg, self.hard_fraction, self.augment = max_heading_deg, hard_fraction, augment
         self.splits = {"train": train_split, "val": val_split, "test": test_split, "predict": predict_split}
         self._datasets: dict[str, Dataset] = {}
 
     def make_dataset(self, split: str, train: bool) -> TripletDataset:
         return TripletDataset(self.root, split, self.r_pos, self.r_neg, self.image_size, self.seed, train,
-                              self.digits_negative, self.hard_negatives, self.hard_band, self.min_time_gap)
+                              self.digits_negative, self.hard_negatives, self.hard_band, self.min_time_gap,
+                              self.max_heading_deg, self.hard_fraction, self.augment)

@@ -62,6 +62,71 @@ def test_val_fixed_train_fresh_each_epoch(dataset_root):
     assert sorted(triplets("train", 0)) != sorted(triplets("train", 0, seed=5))
 
 
+def _triplet_poses(dm, poses, role="train"):
+    dl = dm.train_dataloader() if role == "train" else dm.val_dataloader()
+    for b in dl:
+        for j in range(b["anchor"].shape[0]):
+            yield b, j, [poses[e][t] for e, t in (b[k][j].tolist() for k in ("anchor_idx", "positive_idx",
+                                                                             "negative_idx"))]
+
+
+def test_max_heading_keeps_positives_that_share_the_view(dataset_root):
+    poses, _, _ = _poses_labels(dataset_root, "train")
+    dm = TripletDataModule(str(dataset_root), r_pos=1.0, r_neg=2.5, batch_size=16, image_size=16,
+                           max_heading_deg=15.0)
+    dm.setup("fit")
+    free = TripletDataModule(str(dataset_root), r_pos=1.0, r_neg=2.5, batch_size=16, image_size=16)
+    free.setup("fit")
+    dyaw = []
+    for _, _, (pa, pp, _) in _triplet_poses(dm, poses):
+        assert np.hypot(*(pa[:2] - pp[:2])) <= 1.0
+        dyaw.append(abs((pa[2] - pp[2] + np.pi) % (2 * np.pi) - np.pi))
+    assert dyaw and max(dyaw) <= np.deg2rad(15.0) + 1e-9
+    free_yaw = [abs((pa[2] - pp[2] + np.pi) % (2 * np.pi) - np.pi) for _, _, (pa, pp, _) in _triplet_poses(free, poses)]
+    assert max(free_yaw) > np.deg2rad(15.0)  # the limit removed some positives the heading-free rule keeps
+    assert len(dm.dataset("train")) <= len(free.dataset("train"))
+
+
+def test_hard_fraction_mixes_band_and_any_negatives(dataset_root):
+    poses, _, _ = _poses_labels(dataset_root, "train")
+
+    def band_share(frac):
+        dm = TripletDataModule(str(dataset_root), r_pos=1.0, r_neg=1.5, batch_size=64, image_size=16,
+                               hard_negatives=True, hard_band=1.0, hard_fraction=frac)
+        dm.setup("fit")
+        d = [np.hypot(*(pa[:2] - pn[:2])) for _, _, (pa, _, pn) in _triplet_poses(dm, poses)]
+        assert min(d) > 1.5
+        return np.mean(np.asarray(d) <= 2.5)
+
+    every, half, none = band_share(1.0), band_share(0.5), band_share(0.0)
+    assert every > half > none
+    with pytest.raises(ValueError, match="hard_fraction"):
+        TripletDataModule(str(dataset_root), hard_fraction=1.5).setup("fit")
+
+
+def test_augment_mirrors_training_views_only(dataset_root):
+    _, _, frames = _poses_labels(dataset_root, "train")
+    dm = TripletDataModule(str(dataset_root), batch_size=16, image_size=16, augment=True)
+    dm.setup("fit")
+    mirrored = plain = 0
+    for b, j, _ in _triplet_poses(dm, [f[:, 0, 0] for f in frames]):
+        for k in ("anchor", "positive", "negative"):
+            e, t = b[f"{k}_idx"][j].tolist()
+            ref = torch.from_numpy(frames[e][t] / 127.5 - 1).permute(2, 0, 1).float()
+            if torch.allclose(b[k][j], ref, atol=1e-6):
+                plain += 1
+            else:
+                torch.testing.assert_close(b[k][j], ref.flip(-1), atol=1e-6, rtol=0)
+                mirrored += 1
+    assert mirrored > 0 and plain > 0
+    _, _, val_frames = _poses_labels(dataset_root, "val")
+    for b in dm.val_dataloader():  # validation views are never mirrored
+        for j in range(b["anchor"].shape[0]):
+            e, t = b["anchor_idx"][j].tolist()
+            ref = torch.from_numpy(val_frames[e][t] / 127.5 - 1).permute(2, 0, 1).float()
+            torch.testing.assert_close(b["anchor"][j], ref, atol=1e-6, rtol=0)
+
+
 def test_bad_radii_is_an_error(dataset_root):
     dm = TripletDataModule(str(dataset_root), r_pos=3.0, r_neg=1.0)
     with pytest.raises(ValueError, match="r_pos"):

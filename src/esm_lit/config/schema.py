@@ -42,13 +42,16 @@ class EpisodeWindowDataConfig(_SplitsConfig):
 class TripletDataConfig(_SplitsConfig):
     _target_: str = "data_modules.triplets.TripletDataModule"
     root: Optional[str] = MISSING
-    r_pos: float = 1.0               # positives within r_pos metres of the anchor (any heading)
+    r_pos: float = 1.0               # positives within r_pos metres of the anchor
     r_neg: float = 3.0               # negatives beyond r_neg metres
     batch_size: int = 32
     digits_negative: bool = True     # in digit worlds a negative sees another decal than the anchor
     hard_negatives: bool = False     # only negatives within r_neg + hard_band metres
     hard_band: float = 2.0           # metres
     min_time_gap: int = 5            # a same-episode positive is at least this many steps from the anchor
+    max_heading_deg: Optional[float] = None  # positives also within this heading difference (None: any heading)
+    hard_fraction: float = 1.0       # with hard_negatives: share of triplets whose negative comes from the band
+    augment: bool = False            # training views mirrored left-right with probability 1/2
     image_size: int = 64
     num_workers: int = 0
     seed: int = 0
