@@ -11,7 +11,8 @@ episode (``LongEpisodeDataModule``; the HDU reports ``delta_measured``):
   assembled from the pretrained parts ``bvu_ckpt`` + ``pu_ckpt`` (+ ``corrector_ckpt``);
 * "HDU+BVU+PU+GU (fine-tuned)": the fine-tuned composite of ``esmn_ckpt`` (an ESMNSystem checkpoint).
 
-``egomotion="true"`` feeds the true egomotion instead (the noise-free ceiling of the integrating models).
+``egomotion="true"`` feeds the true egomotion instead. ``ceiling=True`` (default) adds the row
+"HDU+BVU (true egomotion)": the same BVU and memory without egomotion noise, i.e. what drift costs.
 
 The direct baselines' maps (their ``out_size`` cells over ``global_extent`` m, agent-centred) are resampled onto the
 memory's grid (``memory_size`` cells of the BVU's cell), so every row is compared with the same GT window.
@@ -45,7 +46,8 @@ COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "not
 #: row order of the table (the paper's)
 MODEL_ORDER = ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU")
 FINE_TUNED = "HDU+BVU+PU+GU (fine-tuned)"
-ROW_ORDER = (*MODEL_ORDER, FINE_TUNED)
+CEILING = "HDU+BVU (true egomotion)"
+ROW_ORDER = (*MODEL_ORDER, FINE_TUNED, CEILING)
 
 
 def resample_centred(maps: torch.Tensor, src_extent: float, size: int, extent: float) -> torch.Tensor:
@@ -134,6 +136,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         memory: str = "world", memory_size: int = 200, alpha: float = 0.9, radius_m: float = float(np.sqrt(10)),
         recent_window: int = 80, history: int = 4, history_every: int = 16, correct_size: int | None = 64,
         correct_gap: int = 80, state_from_memory: bool = True, egomotion: str = "measured", gt: str = "seen",
+        ceiling: bool = True,
         max_episodes: int | None = None,
         loggers: Any = None) -> dict[str, Any]:
     out_dir = Path(out_dir)
@@ -152,6 +155,8 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                     map_extent=bvu_h["map_extent"], map_size=bvu_h["map_size"], store_embeddings=False,
                     pu_dim=128)
     models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings)
+    if ceiling and egomotion == "measured":
+        models[CEILING] = models["HDU+BVU"]
     baselines = _baselines(lstm_ckpt, cnn3d_ckpt)
     for name, b in baselines.items():
         if b.hparams.image_size != bvu_h["image_size"]:
@@ -189,7 +194,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
             core = build_core(parts, h)
             core.reset(batch["pose"][0, 0].double().numpy())
             for t in range(1, T + 1):
-                core.step(batch["frames"][:, t - 1], batch[delta_key][:, t - 1])
+                core.step(batch["frames"][:, t - 1], batch["delta" if name == CEILING else delta_key][:, t - 1])
                 if t in ts:
                     g = core.global_map()[0]
                     gt = gts[ts.index(t)]
