@@ -13,6 +13,10 @@ Sampling, within the anchor's world (all episodes of that world in the split):
   ``r_neg + hard_band`` metres (the nearest wrong places), when the world has any; ``hard_fraction`` < 1 draws
   that share of the triplets from the band and the rest from every negative.
 
+``n_negatives`` > 1: each sample carries that many negatives (``negative`` (K,3,S,S), ``negative_idx`` (K,2), drawn
+with replacement), and ``PlaceUnitSystem`` trains on the one nearest the anchor in embedding space (online
+hard-negative mining).
+
 ``augment`` (training only): each of the three views is mirrored left-right with probability 1/2 (from the same
 seeded generator), so the embedding cannot rely on which side of the corridor a wall is on.
 
@@ -40,11 +44,13 @@ class TripletDataset(Dataset):
     def __init__(self, root: Path, split: str, r_pos: float, r_neg: float, image_size: int, seed: int,
                  train: bool, digits_negative: bool = True, hard_negatives: bool = False, hard_band: float = 2.0,
                  min_time_gap: int = 5, max_heading_deg: float | None = None, hard_fraction: float = 1.0,
-                 augment: bool = False):
+                 augment: bool = False, n_negatives: int = 1):
         if not 0 < r_pos <= r_neg:
             raise ValueError(f"data.r_pos ({r_pos}) must be > 0 and <= data.r_neg ({r_neg})")
         if max_heading_deg is not None and not 0 < max_heading_deg <= 180:
             raise ValueError(f"data.max_heading_deg ({max_heading_deg}) must be in (0, 180] or null")
+        if int(n_negatives) < 1:
+            raise ValueError(f"data.n_negatives ({n_negatives}) must be >= 1")
         if not 0 <= hard_fraction <= 1:
             raise ValueError(f"data.hard_fraction ({hard_fraction}) must be in [0, 1]")
         folders, metas = split_episodes(root, split)
@@ -53,6 +59,7 @@ class TripletDataset(Dataset):
         self.r_pos, self.r_neg, self.hard_band = float(r_pos), float(r_neg), float(hard_band)
         self.digits_negative, self.hard_negatives = bool(digits_negative), bool(hard_negatives)
         self.hard_fraction, self.augment = float(hard_fraction), bool(augment) and bool(train)
+        self.n_negatives = int(n_negatives)
         ep, step, xy, yaw, label, world = [], [], [], [], [], []
         world_ids: dict[str, int] = {}
         for e, folder in enumerate(folders):
@@ -104,11 +111,11 @@ class TripletDataset(Dataset):
         return len(self.anchors)
 
     def triplet(self, k: int) -> tuple[int, int, int]:
-        """Global frame ids (anchor, positive, negative) of sample ``k`` (an EpochSampler index)."""
-        return self._draw(k)[0]
+        """Global frame ids (anchor, positive, first negative) of sample ``k`` (an EpochSampler index)."""
+        return self._draw(k)[0][:3]
 
-    def _draw(self, k: int) -> tuple[tuple[int, int, int], np.ndarray]:
-        """(anchor, positive, negative) frame ids of sample ``k`` and which of the three to mirror (3,) bool."""
+    def _draw(self, k: int) -> tuple[tuple[int, ...], np.ndarray]:
+        """Frame ids (anchor, positive, negative_1..K) of sample ``k`` and which of them to mirror, (2 + K,) bool."""
         epoch, i = decode_index(k, len(self.anchors))
         rng = np.random.default_rng([self.seed, epoch if self.train else 0, i])
         j = int(self.anchors[i])
@@ -116,7 +123,9 @@ class TripletDataset(Dataset):
         hard = self.hard_negatives and (self.hard_fraction >= 1.0 or rng.random() < self.hard_fraction)
         neg = self._negatives(j, self.pools[self.anchor_pool[i]], hard)
         ids = (j, int(pos[rng.integers(pos.size)]), int(neg[rng.integers(neg.size)]))
-        flip = rng.random(3) < 0.5 if self.augment else np.zeros(3, bool)
+        if self.n_negatives > 1:
+            ids += tuple(int(g) for g in neg[rng.integers(neg.size, size=self.n_negatives - 1)])
+        flip = rng.random(len(ids)) < 0.5 if self.augment else np.zeros(len(ids), bool)
         return ids, flip
 
     def _frame(self, g: int) -> torch.Tensor:
@@ -125,10 +134,13 @@ class TripletDataset(Dataset):
 
     def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
         ids, flip = self._draw(k)
-        out = {name: self._frame(g).flip(-1) if f else self._frame(g)
-               for name, g, f in zip(("anchor", "positive", "negative"), ids, flip)}
-        for name, g in zip(("anchor_idx", "positive_idx", "negative_idx"), ids):
-            out[name] = torch.tensor([self.ep[g], self.step[g]], dtype=torch.long)
+        views = [self._frame(g).flip(-1) if f else self._frame(g) for g, f in zip(ids, flip)]
+        where = torch.tensor([[self.ep[g], self.step[g]] for g in ids], dtype=torch.long)
+        out = {"anchor": views[0], "positive": views[1], "anchor_idx": where[0], "positive_idx": where[1]}
+        if self.n_negatives > 1:
+            out["negative"], out["negative_idx"] = torch.stack(views[2:]), where[2:]
+        else:
+            out["negative"], out["negative_idx"] = views[2], where[2]
         return out
 
 
@@ -143,7 +155,7 @@ class TripletDataModule(EpisodeDataModuleBase, L.LightningDataModule):
     def __init__(self, root: str | None = None, r_pos: float = 1.0, r_neg: float = 3.0, batch_size: int = 32,
                  digits_negative: bool = True, hard_negatives: bool = False, hard_band: float = 2.0,
                  min_time_gap: int = 5, max_heading_deg: float | None = None, hard_fraction: float = 1.0,
-                 augment: bool = False, image_size: int = 64, num_workers: int = 0, seed: int = 0,
+                 augment: bool = False, n_negatives: int = 1, image_size: int = 64, num_workers: int = 0, seed: int = 0,
                  train_split: str | None = "train", val_split: str | None = "val", test_split: str | None = "test",
                  predict_split: str | None = "test"):
         super().__init__()
@@ -151,10 +163,11 @@ class TripletDataModule(EpisodeDataModuleBase, L.LightningDataModule):
         self.digits_negative, self.hard_negatives, self.hard_band = digits_negative, hard_negatives, hard_band
         self.min_time_gap, self.image_size, self.num_workers, self.seed = min_time_gap, image_size, num_workers, seed
         self.max_heading_deg, self.hard_fraction, self.augment = max_heading_deg, hard_fraction, augment
+        self.n_negatives = n_negatives
         self.splits = {"train": train_split, "val": val_split, "test": test_split, "predict": predict_split}
         self._datasets: dict[str, Dataset] = {}
 
     def make_dataset(self, split: str, train: bool) -> TripletDataset:
         return TripletDataset(self.root, split, self.r_pos, self.r_neg, self.image_size, self.seed, train,
                               self.digits_negative, self.hard_negatives, self.hard_band, self.min_time_gap,
-                              self.max_heading_deg, self.hard_fraction, self.augment)
+                              self.max_heading_deg, self.hard_fraction, self.augment, self.n_negatives)

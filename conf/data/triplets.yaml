@@ -12,4 +12,5 @@ hard_band: 2.0
 max_heading_deg: null   # positives at any heading (paper); experiment=pretrain_pu uses 45 (shared field of view)
 hard_fraction: 1.0
 augment: false
+n_negatives: 1
 image_size: 64

@@ -127,6 +127,26 @@ def test_augment_mirrors_training_views_only(dataset_root):
             torch.testing.assert_close(b["anchor"][j], ref, atol=1e-6, rtol=0)
 
 
+def test_several_negatives_per_triplet_all_beyond_r_neg(dataset_root):
+    poses, _, frames = _poses_labels(dataset_root, "train")
+    dm = TripletDataModule(str(dataset_root), r_pos=1.0, r_neg=2.5, batch_size=8, image_size=16, n_negatives=3)
+    dm.setup("fit")
+    one = TripletDataModule(str(dataset_root), r_pos=1.0, r_neg=2.5, batch_size=8, image_size=16)
+    one.setup("fit")
+    b, b1 = next(iter(dm.train_dataloader())), next(iter(one.train_dataloader()))
+    assert b["negative"].shape == (8, 3, 3, 16, 16) and b["negative_idx"].shape == (8, 3, 2)
+    assert torch.equal(b["negative_idx"][:, 0], b1["negative_idx"])  # the first negative is the single one's
+    for j in range(8):
+        ea, ta = b["anchor_idx"][j].tolist()
+        for k in range(3):
+            en, tn = b["negative_idx"][j, k].tolist()
+            assert np.hypot(*(poses[ea][ta, :2] - poses[en][tn, :2])) > 2.5
+            np.testing.assert_allclose(b["negative"][j, k].permute(1, 2, 0).numpy(), frames[en][tn] / 127.5 - 1,
+                                       atol=1e-6)
+    with pytest.raises(ValueError, match="n_negatives"):
+        TripletDataModule(str(dataset_root), n_negatives=0).setup("fit")
+
+
 def test_bad_radii_is_an_error(dataset_root):
     dm = TripletDataModule(str(dataset_root), r_pos=3.0, r_neg=1.0)
     with pytest.raises(ValueError, match="r_pos"):

@@ -55,3 +55,32 @@ def test_triplet_training_raises_accuracy_and_checkpoint_loads(tmp_path):
     x = torch.zeros(2, 3, 32, 32)
     sys.eval(), again.eval()
     assert torch.equal(sys(x), again(x))
+
+
+def test_hardest_negative_is_the_nearest_candidate():
+    from esm_lit.systems.pu import hardest_negative
+    g = torch.Generator().manual_seed(0)
+    a, negs = torch.randn(5, 7, generator=g), torch.randn(5, 4, 7, generator=g)
+    for distance in ("mse", "l1"):
+        got = hardest_negative(a, negs, distance)
+        for b in range(5):
+            d = [float(((a[b] - negs[b, k]) ** 2).mean()) if distance == "mse" else float((a[b] - negs[b, k]).abs().sum())
+                 for k in range(4)]
+            assert torch.equal(got[b], negs[b, int(np.argmin(d))])
+
+
+def test_mined_step_is_eq3_on_the_nearest_negative():
+    """A batch with K negatives per triplet: the loss equals Eq. 3 on the hand-picked nearest negative."""
+    from esm_lit.models.pu import triplet_loss
+    torch.manual_seed(0)
+    sys = PlaceUnitSystem(place_net="small", image_size=16, dim=8, net_kwargs={"width": 4, "hidden": 16}).eval()
+    sys.log = lambda *a, **k: None
+    g = torch.Generator().manual_seed(1)
+    a, p = torch.rand(3, 3, 16, 16, generator=g) * 2 - 1, torch.rand(3, 3, 16, 16, generator=g) * 2 - 1
+    n = torch.rand(3, 4, 3, 16, 16, generator=g) * 2 - 1
+    loss = sys._step({"anchor": a, "positive": p, "negative": n}, "val")
+    with torch.no_grad():
+        ea, ep = sys.net(a), sys.net(p)
+        en = sys.net(n.flatten(0, 1)).reshape(3, 4, -1)
+        pick = torch.stack([en[b, int(((ea[b] - en[b]) ** 2).mean(-1).argmin())] for b in range(3)])
+    torch.testing.assert_close(loss, triplet_loss(ea, ep, pick), rtol=1e-5, atol=1e-6)

@@ -52,6 +52,7 @@ class TripletDataConfig(_SplitsConfig):
     max_heading_deg: Optional[float] = None  # positives also within this heading difference (None: any heading)
     hard_fraction: float = 1.0       # with hard_negatives: share of triplets whose negative comes from the band
     augment: bool = False            # training views mirrored left-right with probability 1/2
+    n_negatives: int = 1             # > 1: that many negatives per triplet, PlaceUnitSystem trains on the nearest
     image_size: int = 64
     num_workers: int = 0
     seed: int = 0

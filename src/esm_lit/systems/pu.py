@@ -1,6 +1,8 @@
 """Place Unit training: the paper's softmax-ratio triplet loss (eq. 3) on (anchor, positive, negative) views.
 
-Batches (data_modules/triplets.py): ``anchor``, ``positive``, ``negative`` (B,3,S,S) float in [-1, 1].
+Batches (data_modules/triplets.py): ``anchor``, ``positive``, ``negative`` (B,3,S,S) float in [-1, 1]; a
+``negative`` of shape (B,K,3,S,S) (``data.n_negatives=K``) is mined online: each triplet uses its negative nearest
+to the anchor in embedding space (chosen without gradient), the loss is still Eq. 3 on (anchor, positive, that one).
 Distance ``mse`` (paper: mean squared difference of the 128-D embeddings) or ``l1`` (authors).
 Metrics: ``stage/loss`` and ``stage/triplet_acc`` = fraction of triplets with D(a, p) < D(a, n).
 """
@@ -12,6 +14,16 @@ from torchmetrics import MeanMetric
 
 from esm_lit.models import build_place_net, pair_distance, triplet_loss
 from esm_lit.systems._optim import adam_with_schedule, check_choice
+
+
+def hardest_negative(anchor: torch.Tensor, negatives: torch.Tensor, distance: str) -> torch.Tensor:
+    """(B,D) anchors, (B,K,D) candidate negatives -> (B,D): per anchor the candidate at the smallest distance
+    (the choice carries no gradient; the picked embeddings do)."""
+    B, K, D = negatives.shape
+    with torch.no_grad():
+        dist = pair_distance(anchor.unsqueeze(1).expand(B, K, D).reshape(B * K, D), negatives.reshape(B * K, D),
+                             distance).reshape(B, K)
+    return negatives[torch.arange(B, device=negatives.device), dist.argmin(1)]
 
 
 class PlaceUnitSystem(L.LightningModule):
@@ -37,10 +49,13 @@ class PlaceUnitSystem(L.LightningModule):
     def _step(self, batch: dict, stage: str) -> torch.Tensor:
         a, p, n = batch["anchor"], batch["positive"], batch["negative"]
         B = a.shape[0]
-        emb = self.net(torch.cat([a, p, n]))  # one pass: the three streams share weights (and BN statistics)
+        mined = n.ndim == 5
+        emb = self.net(torch.cat([a, p, n.flatten(0, 1) if mined else n]))  # one pass: shared weights and BN stats
         ea, ep, en = emb[:B], emb[B:2 * B], emb[2 * B:]
-        loss = triplet_loss(ea, ep, en, self.hparams.distance)
         d = self.hparams.distance
+        if mined:
+            en = hardest_negative(ea, en.reshape(B, n.shape[1], -1), d)
+        loss = triplet_loss(ea, ep, en, d)
         correct = (pair_distance(ea, ep, d) < pair_distance(ea, en, d)).float()
         acc = getattr(self, f"{stage}_acc")
         acc.update(correct.detach())
