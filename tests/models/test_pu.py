@@ -49,3 +49,16 @@ def test_embedding_distance_matches_scipy():
     ta, tb = torch.as_tensor(a), torch.as_tensor(b)
     np.testing.assert_allclose(embedding_distance(ta, tb, "mse").numpy(), cdist(a, b, "sqeuclidean") / 16, rtol=1e-9)
     np.testing.assert_allclose(embedding_distance(ta, tb, "l1").numpy(), cdist(a, b, "cityblock"), rtol=1e-9)
+
+
+def test_norm_scale_fixes_the_embedding_norm():
+    torch.manual_seed(0)
+    x = torch.rand(4, 3, 32, 32) * 2 - 1
+    free = build_place_net("small", image_size=32, dim=16).eval()
+    scaled = build_place_net("small", image_size=32, dim=16, norm_scale=2.0).eval()
+    scaled.load_state_dict(free.state_dict())  # no extra parameters: the same weights load both ways
+    h, hs = free(x), scaled(x)
+    torch.testing.assert_close(hs.norm(dim=1), torch.full((4,), 2.0 * 16 ** 0.5))
+    torch.testing.assert_close(hs, h / h.norm(dim=1, keepdim=True) * 8.0)
+    with pytest.raises(ValueError, match="norm_scale"):
+        build_place_net("small", image_size=32, norm_scale=0.0)

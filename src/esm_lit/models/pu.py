@@ -18,19 +18,26 @@ class PaperPlaceNet(nn.Module):
     """2D-CNN (4x4 stride-2 convs down to 4x4, channels w, 2w, 4w, 4w...) -> Linear(hidden) -> Linear(dim).
 
     The paper specifies only "a 2D-CNN" and D = 128; ``nonneg=True`` adds the authors' final ReLU.
+    ``norm_scale``: embeddings scaled to the L2 norm ``norm_scale * sqrt(dim)`` (so the mse distance lies in
+    [0, 4 norm_scale^2]); None (default): unnormalised, as the paper.
     """
 
     def __init__(self, image_size: int = 64, dim: int = 128, width: int = 32, hidden: int = 256,
-                 nonneg: bool = False, norm: str = "batch"):
+                 nonneg: bool = False, norm: str = "batch", norm_scale: float | None = None):
         super().__init__()
-        self.image_size, self.dim = image_size, dim
+        if norm_scale is not None and not norm_scale > 0:
+            raise ValueError(f"norm_scale must be > 0 or None, got {norm_scale}")
+        self.image_size, self.dim, self.norm_scale = image_size, dim, norm_scale
         self.features, c = encoder_2d(image_size, width, norm)
         head = [nn.Flatten(), nn.Linear(c * 16, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, dim)]
         self.head = nn.Sequential(*head, *([nn.ReLU()] if nonneg else []))
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         check_frames(frames, self.image_size, type(self).__name__)
-        return self.head(self.features(frames))
+        h = self.head(self.features(frames))
+        if self.norm_scale is None:
+            return h
+        return F.normalize(h, dim=-1) * (self.norm_scale * self.dim ** 0.5)
 
 
 class AuthorsPlaceNet(nn.Module):
