@@ -99,7 +99,8 @@ def test_smoke_pipeline_end_to_end_and_resume(tmp_path):
     assert "## " in md and ".png)" in md
     rows = {(r[0], r[1]): r for r in states["eval_table1"]["result"]["table"]}
     for t in (64, 160):  # the smoke data stores the GT seen by both steps: no fallback note
-        assert {"HDU+BVU", "HDU+BVU+PU+GU", "HDU+BVU+PU+GU (fine-tuned)"} <= {m for (tt, m) in rows if tt == t}
+        assert {"HDU+BVU", "HDU+BVU+PU+GU", "HDU+BVU+PU+GU (fine-tuned)", "HDU+BVU+PU+GU (registration)",
+                "HDU+BVU (true egomotion)"} <= {m for (tt, m) in rows if tt == t}
         assert rows[(t, "HDU+BVU")][-1] == ""
     before = (out / "stages.json").read_text()
     assert main(["reproduce", "preset=smoke", f"out_dir={out}", "logger=csv", "workers=1"]) == 0

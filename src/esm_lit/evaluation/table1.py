@@ -9,7 +9,10 @@ episode (``LongEpisodeDataModule``; the HDU reports ``delta_measured``):
 * "HDU+BVU": the BVU integrated into the GU memory, no loop closure;
 * "HDU+BVU+PU+GU": the full ESMN (loop closure with the Place Unit, correction with the MapCorrector when given)
   assembled from the pretrained parts ``bvu_ckpt`` + ``pu_ckpt`` (+ ``corrector_ckpt``);
-* "HDU+BVU+PU+GU (fine-tuned)": the fine-tuned composite of ``esmn_ckpt`` (an ESMNSystem checkpoint).
+* "HDU+BVU+PU+GU (fine-tuned)": the fine-tuned composite of ``esmn_ckpt`` (an ESMNSystem checkpoint);
+* "HDU+BVU+PU+GU (registration)" (``register=True``, needs ``pu_ckpt``): our variant of the correction, the pose
+  corrected on each loop closure (at most one every ``register_gap`` steps) by registering the current view's map
+  with the recalled one's (``corrector: register``; ``register_kwargs`` go to ViewRegistration).
 
 ``egomotion="true"`` feeds the true egomotion instead. ``ceiling=True`` (default) adds the row
 "HDU+BVU (true egomotion)": the same BVU and memory without egomotion noise, i.e. what drift costs.
@@ -46,8 +49,9 @@ COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "not
 #: row order of the table (the paper's)
 MODEL_ORDER = ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU")
 FINE_TUNED = "HDU+BVU+PU+GU (fine-tuned)"
+REGISTERED = "HDU+BVU+PU+GU (registration)"
 CEILING = "HDU+BVU (true egomotion)"
-ROW_ORDER = (*MODEL_ORDER, FINE_TUNED, CEILING)
+ROW_ORDER = (*MODEL_ORDER, FINE_TUNED, REGISTERED, CEILING)
 
 
 def resample_centred(maps: torch.Tensor, src_extent: float, size: int, extent: float) -> torch.Tensor:
@@ -136,7 +140,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         memory: str = "world", memory_size: int = 200, alpha: float = 0.9, radius_m: float = float(np.sqrt(10)),
         recent_window: int = 80, history: int = 4, history_every: int = 16, correct_size: int | None = 64,
         correct_gap: int = 80, state_from_memory: bool = True, egomotion: str = "measured", gt: str = "seen",
-        ceiling: bool = True,
+        ceiling: bool = True, register: bool = True, register_gap: int = 20, register_kwargs: dict | None = None,
         max_episodes: int | None = None,
         loggers: Any = None) -> dict[str, Any]:
     out_dir = Path(out_dir)
@@ -155,6 +159,10 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                     map_extent=bvu_h["map_extent"], map_size=bvu_h["map_size"], store_embeddings=False,
                     pu_dim=128)
     models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings)
+    if register and "HDU+BVU+PU+GU" in models:
+        parts, h = models["HDU+BVU+PU+GU"]
+        models[REGISTERED] = ({**parts, "corrector": None}, {**h, "corrector": "register", "correct_gap": register_gap,
+                                                             "corrector_kwargs": register_kwargs})
     if ceiling and egomotion == "measured":
         models[CEILING] = models["HDU+BVU"]
     baselines = _baselines(lstm_ckpt, cnn3d_ckpt)

@@ -124,7 +124,10 @@ class BVU(nn.Module):
     def predict_single(self, frames: torch.Tensor) -> torch.Tensor:
         """Per-frame map (B,N,N): the merge applied to a zero previous state (== ``step`` from ``init_state`` with
         zero motion). tanh: tanh(lam * softplus(m')); clamp: clamp(relu(m'), 0, 1); gated: sigmoid(m')."""
-        value, conf = self.observe(frames)
+        return self.single_from_observation(*self.observe(frames))
+
+    def single_from_observation(self, value: torch.Tensor, conf: torch.Tensor | None) -> torch.Tensor:
+        """``predict_single`` from a mapper output of ``observe``: (B,N,N)."""
         zero = value.new_zeros(value.shape[0], self.state_channels, *value.shape[-2:])
         return self.read_belief(self.merge(zero, value, conf))
 

@@ -17,7 +17,11 @@ Per step t, with frame I_t (1,3,S,S) in [-1, 1] and measured egomotion A_t = del
 4. PU: h(I_t) = place_net(I_t) (1,D);
 5. loop closure: the detector compares h(I_t) with the stored h(I_a) of earlier steps a near p_t (closeness mask on
    the measured positions) and older than the recent-visit window; a match has score >= alpha;
-6. correction (optional): on a match at least ``correct_gap`` steps after the previous correction,
+6. correction (optional), on a match at least ``correct_gap`` steps after the previous correction, either
+   ``corrector: register`` (models/view_registration.py): the per-frame map of the current view is registered
+   with the one of the recalled view; an accepted registration moves the agent's pose in the memory and the HDU's
+   pose to where the match puts it, so what follows is written consistently with the place it recognised (the
+   map drawn before is not changed); or the paper's 3D-CNN (``corrector: 3dcnn``):
    ``corrector(anchor m_t, recalled m_a, history of global maps)`` returns a corrected global map that replaces the
    memory's map channel. The corrector sees the central ``correct_size`` x ``correct_size`` window of the memory
    (the size it was trained on, ``CorrectorSystem.global_size``; None = the whole memory) and the history keeps
@@ -32,10 +36,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from esm_lit.geometry import compose, warp_map
+from esm_lit.geometry import compose, relative, warp_map
 from esm_lit.models import BVU
 from esm_lit.models.corrector import MapCorrector
 from esm_lit.models.grid_memory import EgocentricMemory, ExpandableMemory, WorldMemory
+from esm_lit.models.view_registration import Registration, ViewRegistration
 from esm_lit.models.pu import pair_distance
 from esm_lit.systems.loop_closure import LoopClosureDetector, LoopClosureMatch
 
@@ -66,13 +71,15 @@ class ESMNCore:
     embeddings are compared with ``1 / (1 + D)``, D = ``distance``); corrector: None or a module
     ``(anchor (1,N,N), recalled (1,N,N), history (1,K,H,W)) -> (1,H,W)``; history: K global maps kept for it;
     state_from_memory: the BVU's previous state is read from the memory (see the module docstring; the memory must
-    keep ``bvu.state_channels`` map channels and the BVU's state_upsample must be 1).
+    keep ``bvu.state_channels`` map channels and the BVU's state_upsample must be 1); registration: a
+    ViewRegistration for ``corrector: register`` (exclusive with ``corrector``).
     """
 
     def __init__(self, bvu: BVU, place_net: nn.Module | None, memory, detector: LoopClosureDetector | None,
                  corrector: nn.Module | None = None, distance: str = "mse", history: int = 4,
                  history_every: int = 16, store_embeddings: bool = True, correct_size: int | None = 64,
-                 correct_gap: int = 80, state_from_memory: bool = True):
+                 correct_gap: int = 80, state_from_memory: bool = True,
+                 registration: ViewRegistration | None = None):
         cell = bvu.map_extent / bvu.map_size
         if abs(memory.cell - cell) > 1e-9:
             raise ValueError(f"memory cell {memory.cell} m differs from the local map cell {cell} m "
@@ -85,6 +92,9 @@ class ESMNCore:
                 raise ValueError(f"state_from_memory=True: the memory keeps {memory.map_channels} map channels, the "
                                  f"BVU state has {bvu.state_channels} (build_memory(map_channels=...))")
         self.state_from_memory = bool(state_from_memory)
+        if registration is not None and corrector is not None:
+            raise ValueError("corrector: the 3D-CNN corrector and view registration exclude each other")
+        self.registration = registration
         self.bvu, self.place_net, self.memory, self.detector, self.corrector = bvu, place_net, memory, detector, \
             corrector
         self.distance, self.history, self.history_every = distance, int(history), int(history_every)
@@ -121,7 +131,10 @@ class ESMNCore:
         self.locals: list[torch.Tensor] = []  # uint8 (N,N) per step, for recall (only with a corrector)
         self.snapshots: deque[torch.Tensor] = deque(maxlen=max(self.history, 1))
         self.matches: list[LoopClosureMatch] = []
-        self.corrections: list[int] = []  # steps at which the corrector ran
+        self.corrections: list[int] = []  # steps at which the corrector ran / a registration was accepted
+        self.registrations: list[tuple[int, int, Registration]] = []  # (t, a, result) of every registration
+        self.poses: list[np.ndarray] = []  # the HDU pose of every step (before that step's correction)
+        self.views: list[torch.Tensor] = []  # uint8 (N,N) per-frame map of every step (only with registration)
         if self.detector is not None:
             self.detector.reset()
 
@@ -138,6 +151,10 @@ class ESMNCore:
         self.pose = compose(self.pose, d[0].detach().double().cpu().numpy())
         self.memory.move(d)
         value, conf = self.bvu.observe(frame)
+        if self.registration is not None:
+            self.poses.append(self.pose.copy())
+            view = self.bvu.single_from_observation(value, conf)[0].detach()
+            self.views.append((view.clamp(0, 1) * 255).round().to(torch.uint8).cpu())
         if self.state_from_memory:
             n, k = self.bvu.map_size, self.bvu.state_channels
             prev = self.memory.read_local(n, n, 0, k)
@@ -161,6 +178,9 @@ class ESMNCore:
                 self._correct(local, match)
                 self.corrections.append(self.t)
                 corrected = True
+        if (self.registration is not None and match is not None
+                and (not self.corrections or self.t - self.corrections[-1] >= self.correct_gap)):
+            corrected = self._register(match)
         if match is not None:
             self.matches.append(match)
         self.t += 1
@@ -173,6 +193,24 @@ class ESMNCore:
         corrected = self.corrector(local, recalled, hist)
         g = hist.shape[-1]
         self.memory.write_local(corrected.reshape(1, 1, g, g).clamp(0, 1))
+
+    def _register(self, match: LoopClosureMatch) -> bool:
+        """Register the current view with the recalled one; when accepted, move the agent (memory pose, HDU pose,
+        the BVU's own state) to the refined pose. Returns whether it moved."""
+        t, a = self.t, match.match
+        res = self.registration(self.views[a].float() / 255.0, self.views[t].float() / 255.0,
+                                relative(self.poses[a], self.poses[t]))
+        self.registrations.append((t, a, res))
+        if not res.accepted:
+            return False
+        c = self.registration.correction(self.pose, self.poses[a], res)  # in the current agent frame
+        ct = torch.as_tensor(c, dtype=torch.float32).reshape(1, 3)
+        self.memory.move(ct)
+        self.pose = compose(self.pose, c)
+        if not self.state_from_memory:
+            self.state = warp_map(self.state, ct.to(self.state.dtype), self.bvu.map_extent)
+        self.corrections.append(t)
+        return True
 
     def _correct_window(self) -> torch.Tensor:
         """(1,G,G) the central window of the map channel the corrector works on (G = correct_size or H)."""
@@ -201,8 +239,8 @@ ESMN_DEFAULTS: dict[str, Any] = dict(
     corrector="none", corrector_kwargs=None, history=4, history_every=16, correct_size=64, correct_gap=80,
     state_from_memory=True,
 )
-#: correctors: "none" or the paper's learned "3dcnn"
-CORRECTORS = ("none", "3dcnn")
+#: correctors: "none", the paper's learned "3dcnn", or "register" (ViewRegistration; corrector_kwargs go to it)
+CORRECTORS = ("none", "3dcnn", "register")
 
 
 def build_parts(h: dict[str, Any]) -> dict[str, nn.Module | None]:
@@ -256,6 +294,12 @@ def build_core(parts: dict[str, nn.Module | None], h: dict[str, Any], device=Non
     if h["loop_closure"] and parts["place_net"] is not None:
         det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=h["radius_m"], recent_window=h["recent_window"],
                                   alpha=h["alpha"])
+    registration = None
+    if h["corrector"] == "register":
+        try:
+            registration = ViewRegistration(h["map_extent"], **(h["corrector_kwargs"] or {}))
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"corrector_kwargs for corrector='register': {e}") from None
     return ESMNCore(parts["bvu"], parts["place_net"], mem, det, parts["corrector"], h["distance"], h["history"],
                     h["history_every"], h["store_embeddings"], h["correct_size"], h["correct_gap"],
-                    h["state_from_memory"])
+                    h["state_from_memory"], registration)

@@ -1,0 +1,101 @@
+"""ViewRegistration: recovers a known relative pose between two per-frame maps; the ESMN core corrects its pose on
+a loop closure with it (an out-and-back route with a biased HDU)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from esm_lit import geometry as G
+from esm_lit.models import BVU
+from esm_lit.models.merge import GatedMerge
+from esm_lit.models.view_registration import ViewRegistration
+from esm_lit.systems.esmn_core import ESMNCore, build_memory
+from esm_lit.systems.loop_closure import LoopClosureDetector
+
+EXTENT = 7.68
+
+
+def _view(seed: int = 0) -> torch.Tensor:
+    """A free-space pattern ahead of the agent (rows 0-15 = forward half of a 32 x 32 map), asymmetric."""
+    g = torch.Generator().manual_seed(seed)
+    v = torch.zeros(32, 32)
+    v[2:16, 6:26] = (torch.rand(14, 20, generator=g) > 0.4).float()
+    v[10:16, 14:18] = 1.0
+    return v
+
+
+@pytest.mark.parametrize("true_eps", [(0.24, -0.48, np.radians(6.0)), (-0.72, 0.24, np.radians(-14.0))])
+def test_registration_recovers_the_relative_pose_the_hdu_got_wrong(true_eps):
+    ref = _view()
+    truth = np.array([0.3, 0.1, np.radians(4.0)])             # pose of t in the frame of a
+    cur = G.warp_map(ref[None], truth[None], EXTENT)[0]        # what the same place looks like from t
+    hdu = G.compose(truth, G.invert(np.asarray(true_eps)))    # the HDU's estimate is off by true_eps
+    reg = ViewRegistration(EXTENT, fraction=1.0)
+    res = reg(ref, cur, hdu)
+    err = G.relative(truth, res.rel)
+    assert res.accepted and res.score > res.score_before
+    assert np.hypot(*err[:2]) < 0.25 and abs(np.degrees(err[2])) < 2.5  # within one grid step
+    # the correction puts t where the registration says, a quarter of the way with fraction 0.25
+    pose_a, pose_t = np.array([1.0, 2.0, 0.5]), G.compose(np.array([1.0, 2.0, 0.5]), hdu)
+    c = reg.correction(pose_t, pose_a, res)
+    np.testing.assert_allclose(G.compose(pose_t, c), G.compose(pose_a, res.rel), atol=1e-9)
+    np.testing.assert_allclose(ViewRegistration(EXTENT, fraction=0.25).correction(pose_t, pose_a, res), c / 4)
+
+
+def test_empty_views_and_bad_settings():
+    reg = ViewRegistration(EXTENT)
+    res = reg(torch.zeros(32, 32), _view(), np.zeros(3))
+    assert not res.accepted and np.array_equal(res.rel, np.zeros(3))
+    for kw, key in ((dict(fraction=0.0), "fraction"), (dict(min_score=2.0), "min_score"),
+                    (dict(shift_step_m=0.0), "shift_step_m"), (dict(max_turn_deg=-1.0), "max_turn_deg")):
+        with pytest.raises(ValueError, match=key):
+            ViewRegistration(EXTENT, **kw)
+
+
+class FrameIsTheMap(nn.Module):
+    """Frames are maps: value logits 20 * ch0, confidence logits 20 * ch1."""
+
+    map_size = 32
+
+    def forward(self, frames):
+        return 20.0 * frames[:, 0], 20.0 * frames[:, 1]
+
+
+class FrameCode(nn.Module):
+    """Place embedding = the first 8 pixels of channel 2 (the test sets a code per place)."""
+
+    def forward(self, frames):
+        return frames[:, 2].flatten(1)[:, :8]
+
+
+def test_the_core_corrects_its_pose_on_a_loop_closure():
+    V = _view(1)
+    home = torch.stack([2 * V - 1, torch.ones(32, 32), torch.ones(32, 32)])[None]     # the view at home, code +1
+    g = torch.Generator().manual_seed(2)
+
+    def blank():  # an empty view with a code of its own (no two blank steps look like the same place)
+        return torch.stack([-torch.ones(32, 32), torch.ones(32, 32), 4 * torch.rand(32, 32, generator=g) - 2])[None]
+
+    fwd, turn = np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.0, np.radians(10.0)])
+    route = [np.zeros(3)] + [fwd] * 30 + [turn] * 18 + [fwd] * 30 + [turn] * 18          # out, about turn, back
+    biased = [d + np.array([0.0, 0.0, np.radians(0.6)]) * (d[2] != 0) for d in route]  # the HDU over-turns
+    out = {}
+    for kind in ("none", "register"):
+        bvu = BVU(FrameIsTheMap(), GatedMerge(), map_extent=EXTENT, map_size=32)
+        det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=3.0, recent_window=40, alpha=0.9)
+        reg = ViewRegistration(EXTENT, fraction=1.0) if kind == "register" else None
+        core = ESMNCore(bvu, FrameCode(), build_memory("world", 100, EXTENT / 32, 8, False, map_channels=2), det,
+                        store_embeddings=False, registration=reg)
+        core.reset()
+        for t, d in enumerate(biased):
+            frame = home if t in (0, len(route) - 1) else blank()
+            core.step(frame, torch.tensor(d, dtype=torch.float32)[None])
+        truth = G.integrate(np.array(route))[-1]
+        err = G.relative(truth, core.pose)
+        out[kind] = (np.hypot(*err[:2]), abs(np.degrees(err[2])), core)
+    assert out["none"][1] > 15.0  # 36 turn steps x 0.6 deg of bias
+    assert [m.match for m in out["register"][2].matches] == [0]  # the return recognised home
+    assert out["register"][2].corrections == [len(route) - 1]
+    assert out["register"][0] < 0.25 and out["register"][1] < 2.5  # back where it truly is, up to the grid step
