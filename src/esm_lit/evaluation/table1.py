@@ -231,7 +231,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                 ax = fig.add_subplot(len(names), len(ts), i * len(ts) + j + 1)
                 if (t, name) in shown:
                     ax.imshow(shown[(t, name)], cmap="gray", vmin=0, vmax=1)
-                ax.set_title(f"{name} t={t}" if (t, name) in shown else f"{name} t={t}: t > capacity",
+                ax.set_title(f"{name}\nt={t}" if (t, name) in shown else f"{name}\nt={t}: t > capacity",
                              fontsize=8), ax.axis("off")
         save_figure(fig, out_dir, "fig6b_global_maps", loggers)
     return {"table": rows, "columns": COLUMNS}
