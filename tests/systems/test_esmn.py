@@ -128,3 +128,26 @@ def test_corrections_are_spaced_and_see_only_the_central_window():
     assert seen and all(s == (1, 2, 40, 40) for s in seen)
     with pytest.raises(ValueError, match="correct_gap"):
         ESMNSystem(**SMALL, corrector="3dcnn", correct_gap=-1)
+
+
+def test_view_registration_runs_in_the_module_and_the_stream_alike(tmp_path):
+    frames, sample = _episode(T=14, seed=3)
+    sys = ESMNSystem(**{**SMALL, "memory": "world"}, corrector="register", correct_gap=2,
+                     corrector_kwargs={"max_turn_deg": 6.0, "max_shift_m": 0.48, "min_score": 0.0})
+    tr = trainer(tmp_path, max_epochs=1, limit_val_batches=0)
+    tr.fit(sys, train_dataloaders=_loader(sample))
+    path = tmp_path / "esmn.ckpt"
+    tr.save_checkpoint(path)
+    sys.eval()
+    start = sample["pose"][0].double().numpy()
+    with torch.no_grad():
+        ref = sys(sample["frames"][None], sample["delta_measured"][None], start)
+    c = sys.core.corrections
+    assert sys.core.registrations and c and all(b - a >= 2 for a, b in zip(c, c[1:]))
+    stream = ESMNStream.from_checkpoint(path)
+    stream.reset(start)
+    outs = [stream.step(frames[t], sample["delta_measured"][t].numpy()) for t in range(len(frames))]
+    torch.testing.assert_close(outs[-1]["global"], ref["global"][0], atol=1e-5, rtol=1e-4)
+    np.testing.assert_allclose(outs[-1]["pose"], sys.core.pose, atol=1e-6)
+    with pytest.raises(ValueError, match="corrector_kwargs for corrector='register'"):
+        ESMNSystem(**SMALL, corrector="register", corrector_kwargs={"fraction": 2.0})
