@@ -40,7 +40,7 @@ QUICK = ReproducePreset(
         "maze_digits": ["dataset=loop_closure", f"dataset.loop_closure_worlds={_DIGITS}",
                         "dataset.loop_closure_episodes=3", "dataset.loop_closure_steps=512"],
         "maze_long": ["dataset=long", "dataset.worlds=[]", f"dataset.loop_closure_worlds={_LONG}",
-                      "dataset.loop_closure_episodes=1", "dataset.loop_closure_steps=1600",
+                      "dataset.loop_closure_episodes=2", "dataset.loop_closure_steps=1600",
                       "dataset.maps.window_stride=0"],
     },
     stages={
