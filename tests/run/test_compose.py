@@ -78,3 +78,10 @@ def test_model_schema_fields_exist_on_the_system(schema):
     params = inspect.signature(cls.__init__).parameters
     fields = [f.name for f in dataclasses.fields(schema) if not f.name.startswith("_")]
     assert [f for f in fields if f not in params] == []
+
+
+def test_sub_network_keyword_dicts_are_settable_from_the_command_line():
+    cfg = _compose("train", ["experiment=finetune_esmn", "model.corrector=register",
+                             "+model.corrector_kwargs.fraction=0.5", "+model.pu_kwargs={width: 8}"])
+    assert cfg.model.corrector_kwargs == {"fraction": 0.5} and cfg.model.pu_kwargs == {"width": 8}
+    assert _compose("train", ["experiment=finetune_esmn"]).model.mapper_kwargs == {}

@@ -80,8 +80,8 @@ class _BVUConfig:
     map_size: int = 32               # N cells
     map_extent: float = 7.68         # metres spanned by the local map
     state_upsample: int = 1
-    mapper_kwargs: Optional[dict[str, Any]] = None
-    merge_kwargs: Optional[dict[str, Any]] = None
+    mapper_kwargs: dict[str, Any] = field(default_factory=dict)
+    merge_kwargs: dict[str, Any] = field(default_factory=dict)
     lr: float = 2e-3
     betas: tuple[float, float] = (0.5, 0.999)
     schedule: str = "none"           # none | step
@@ -121,7 +121,7 @@ class PlaceUnitConfig(_OptimConfig):
     image_size: int = 64
     dim: int = 128                   # h(I_t) dimension
     distance: str = "mse"            # D of Eq. 3: mse (paper) | l1 (authors)
-    net_kwargs: Optional[dict[str, Any]] = None
+    net_kwargs: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -141,11 +141,11 @@ class ESMNConfig(_OptimConfig):
     map_size: int = 32
     map_extent: float = 7.68
     state_upsample: int = 1
-    mapper_kwargs: Optional[dict[str, Any]] = None
-    merge_kwargs: Optional[dict[str, Any]] = None
+    mapper_kwargs: dict[str, Any] = field(default_factory=dict)
+    merge_kwargs: dict[str, Any] = field(default_factory=dict)
     place_net: str = "small"
     pu_dim: int = 128
-    pu_kwargs: Optional[dict[str, Any]] = None
+    pu_kwargs: dict[str, Any] = field(default_factory=dict)
     distance: str = "mse"
     memory: str = "world"                 # GU memory kind
     memory_size: int = 500                # H = W of the GU memory, cells
@@ -155,7 +155,7 @@ class ESMNConfig(_OptimConfig):
     recent_window: int = 80               # recent-visit exclusion window, steps
     alpha: float = 0.9                    # loop-closure threshold
     corrector: str = "none"              # none | 3dcnn (paper) | register (ViewRegistration on loop closures)
-    corrector_kwargs: Optional[dict[str, Any]] = None
+    corrector_kwargs: dict[str, Any] = field(default_factory=dict)
     history: int = 4
     history_every: int = 16
     correct_size: Optional[int] = 64      # memory window (cells) the corrector sees (None = the whole memory)
@@ -182,7 +182,7 @@ class LSTMDirectConfig(_OptimConfig):
     mapper: str = "small"                 # 2D-CNN encoder of this BVU mapper (paper | authors | small)
     image_size: int = 64
     map_size: int = 32
-    mapper_kwargs: Optional[dict[str, Any]] = None
+    mapper_kwargs: dict[str, Any] = field(default_factory=dict)
     bvu_ckpt: Optional[str] = None        # BVU checkpoint to initialise the encoder from
     hidden: int = 256                     # LSTM width
     out_size: int = 64                    # G cells of the predicted egocentric global map
