@@ -36,6 +36,7 @@ from torch.utils.data import Dataset
 from data_modules._common import (EpisodeDataModuleBase, EpisodeStore, decode_index, frames_to_tensor,
                                   split_episodes)
 from esm_lit.episodes import EpisodeError
+from esm_lit.geometry import wrap_angle
 
 
 class TripletDataset(Dataset):
@@ -84,7 +85,7 @@ class TripletDataset(Dataset):
                 cand = pool[np.asarray(near, dtype=np.int64)]
                 cand = cand[(self.ep[cand] != self.ep[j]) | (np.abs(self.step[cand] - self.step[j]) >= min_time_gap)]
                 if max_heading_deg is not None:
-                    cand = cand[heading_difference(self.yaw[cand], self.yaw[j]) <= np.deg2rad(max_heading_deg)]
+                    cand = cand[np.abs(wrap_angle(self.yaw[cand] - self.yaw[j])) <= np.deg2rad(max_heading_deg)]
                 if cand.size and self._negatives(j, pool).size:
                     anchors.append(j)
                     self.positives.append(cand)
@@ -142,11 +143,6 @@ class TripletDataset(Dataset):
         else:
             out["negative"], out["negative_idx"] = views[2], where[2]
         return out
-
-
-def heading_difference(a: np.ndarray, b: np.ndarray | float) -> np.ndarray:
-    """Absolute heading difference in radians, wrapped to [0, pi]."""
-    return np.abs((np.asarray(a) - b + np.pi) % (2 * np.pi) - np.pi)
 
 
 class TripletDataModule(EpisodeDataModuleBase, L.LightningDataModule):

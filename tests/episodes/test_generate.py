@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -89,8 +90,9 @@ def test_deterministic_by_seed(tiny, tmp_path):
     assert not np.array_equal(a["pose"], b["pose"])
 
 
-def test_rerun_skips_and_rebuilds_broken(tiny):
-    root, _ = tiny
+def test_rerun_skips_and_rebuilds_broken(tiny, tmp_path):
+    root = tmp_path / "tiny"  # a copy: this test rewrites it with other settings, the module fixture stays intact
+    shutil.copytree(tiny[0], root)
     dirs = episode_dirs(root, "train")
     before = {d: os.stat(d / "frames.npy").st_mtime_ns for d in episode_dirs(root, "train")}
     bad = dirs[0] / "accum_map.npy"

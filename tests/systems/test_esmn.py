@@ -39,6 +39,22 @@ def _loader(sample):
     return DataLoader([sample], batch_size=1)
 
 
+def _module_and_stream(tmp_path, sys, frames, sample):
+    """Fine-tune ``sys`` one pass on the episode (real weights), checkpoint it, then run the episode through the
+    module (eval, no gradients) and through ``ESMNStream.from_checkpoint``. Returns (module output, stream steps)."""
+    tr = trainer(tmp_path, max_epochs=1, limit_val_batches=0)
+    tr.fit(sys, train_dataloaders=_loader(sample))
+    path = tmp_path / "esmn.ckpt"
+    tr.save_checkpoint(path)
+    sys.eval()
+    start = sample["pose"][0].double().numpy()
+    with torch.no_grad():
+        ref = sys(sample["frames"][None], sample["delta_measured"][None], start)
+    stream = ESMNStream.from_checkpoint(path)
+    stream.reset(start)
+    return ref, [stream.step(frames[t], sample["delta_measured"][t].numpy()) for t in range(len(frames))]
+
+
 def test_tbptt_over_a_long_episode_makes_one_step_per_chunk_and_keeps_frozen_parts(tmp_path):
     _, sample = _episode(T=9)
     sys = ESMNSystem(**SMALL, tbptt_k=3, freeze_pu=True, freeze_bvu=False)
@@ -76,18 +92,8 @@ def test_stream_equals_the_lightning_module_on_the_same_episode(tmp_path, memory
     frames, sample = _episode(T=12, seed=1)
     sys = ESMNSystem(**{**SMALL, "memory": memory}, corrector="3dcnn", corrector_kwargs={"width": 4, "depth": 2},
                      history=2, history_every=4)
-    tr = trainer(tmp_path, max_epochs=1, limit_val_batches=0)
-    tr.fit(sys, train_dataloaders=_loader(sample))  # real weights, moved by one fine-tuning pass
-    path = tmp_path / "esmn.ckpt"
-    tr.save_checkpoint(path)
-    sys.eval()
-    start = sample["pose"][0].double().numpy()
-    with torch.no_grad():
-        ref = sys(sample["frames"][None], sample["delta_measured"][None], start)
+    ref, outs = _module_and_stream(tmp_path, sys, frames, sample)
     assert ref["matches"], "alpha=0 with a wide gate must report loop closures"
-    stream = ESMNStream.from_checkpoint(path)
-    stream.reset(start)
-    outs = [stream.step(frames[t], sample["delta_measured"][t].numpy()) for t in range(len(frames))]
     for t, o in enumerate(outs):
         torch.testing.assert_close(o["local"], ref["local"][0, t], atol=1e-5, rtol=1e-4)
     torch.testing.assert_close(outs[-1]["global"], ref["global"][0], atol=1e-5, rtol=1e-4)
@@ -134,19 +140,9 @@ def test_view_registration_runs_in_the_module_and_the_stream_alike(tmp_path):
     frames, sample = _episode(T=14, seed=3)
     sys = ESMNSystem(**{**SMALL, "memory": "world"}, corrector="register", correct_gap=2,
                      corrector_kwargs={"max_turn_deg": 6.0, "max_shift_m": 0.48, "min_score": 0.0})
-    tr = trainer(tmp_path, max_epochs=1, limit_val_batches=0)
-    tr.fit(sys, train_dataloaders=_loader(sample))
-    path = tmp_path / "esmn.ckpt"
-    tr.save_checkpoint(path)
-    sys.eval()
-    start = sample["pose"][0].double().numpy()
-    with torch.no_grad():
-        ref = sys(sample["frames"][None], sample["delta_measured"][None], start)
+    ref, outs = _module_and_stream(tmp_path, sys, frames, sample)
     c = sys.core.corrections
     assert sys.core.registrations and c and all(b - a >= 2 for a, b in zip(c, c[1:]))
-    stream = ESMNStream.from_checkpoint(path)
-    stream.reset(start)
-    outs = [stream.step(frames[t], sample["delta_measured"][t].numpy()) for t in range(len(frames))]
     torch.testing.assert_close(outs[-1]["global"], ref["global"][0], atol=1e-5, rtol=1e-4)
     np.testing.assert_allclose(outs[-1]["pose"], sys.core.pose, atol=1e-6)
     with pytest.raises(ValueError, match="corrector_kwargs for corrector='register'"):

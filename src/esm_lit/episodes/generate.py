@@ -218,14 +218,16 @@ def make_episode(job: EpisodeJob, d: dict, batch_size: int = 256, twod3ds_out: s
         arrays["window_starts"], arrays["window_accum"] = starts, gt.to_uint8(wa)
     cell = float(m["global_cell_m"])
     shape, origin = grid_frame(world, cell, float(m["global_margin_m"]))
-    arrays["global_free"] = gt.to_uint8(gt.world_free_map(polys, origin, shape, cell, int(m["global_supersample"])))
     every = int(m.get("global_every") or 0)
     steps_seen = sorted({min(int(t), T) for t in (m.get("global_steps") or [])}
                         | (set(range(every, T + 1, every)) if every > 0 else set()))
+    # one pass for the snapshots and the whole episode (= the snapshot of step T)
+    seen = gt.to_uint8(gt.world_free_map(polys, origin, shape, cell, int(m["global_supersample"]),
+                                         steps=sorted(set(steps_seen) | {T})))
+    arrays["global_free"] = seen[-1]
     if steps_seen:
         arrays["global_free_steps"] = np.asarray(steps_seen, np.int32)
-        arrays["global_free_at"] = gt.to_uint8(gt.world_free_map(polys, origin, shape, cell,
-                                                                 int(m["global_supersample"]), steps=steps_seen))
+        arrays["global_free_at"] = seen[:len(steps_seen)]
     occ = occupancy_grid(world, cell, float(m["global_margin_m"]), laser_only=True, min_height=tools.laser.spec.height,
                          supersample=int(m["global_supersample"]))
     arrays["occupancy"] = occ.grid

@@ -41,6 +41,7 @@ from esm_lit.evaluation.fig6 import place_unit
 from esm_lit.metrics import map_correlation as _mc, map_mse as _mm, map_mutual_information as _mi
 from esm_lit.models.corrector import MapCorrector
 from esm_lit.systems._build import bvu_from_checkpoint
+from esm_lit.systems._optim import check_choice
 from esm_lit.systems.checkpoints import load_prefixed
 from esm_lit.systems.esmn_core import build_core, parts_from_checkpoint
 from esm_lit.systems.targets import world_windows
@@ -144,12 +145,10 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         max_episodes: int | None = None,
         loggers: Any = None) -> dict[str, Any]:
     out_dir = Path(out_dir)
-    egomotion = str(egomotion).lower()  # `egomotion=true` on the command line arrives as a YAML boolean
-    if egomotion not in ("measured", "true"):
-        raise ValueError(f"egomotion={egomotion!r}: choose 'measured' (the HDU's noisy egomotion) or 'true'")
+    # `egomotion=true` on the command line arrives as a YAML boolean
+    egomotion = check_choice(str(egomotion).lower(), ("measured", "true"), "egomotion")
     delta_key = "delta_measured" if egomotion == "measured" else "delta"
-    if gt not in ("seen", "episode"):
-        raise ValueError(f"gt={gt!r}: choose 'seen' (GT seen up to t) or 'episode' (the whole episode's GT)")
+    check_choice(gt, ("seen", "episode"), "gt")
     bvu_h = torch.load(bvu_ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
     dm = LongEpisodeDataModule(root=str(root), split=split, image_size=int(bvu_h["image_size"]))
     dm.setup("test")

@@ -53,11 +53,11 @@ def seen_windows(batch: dict, size: int, cell: float) -> torch.Tensor | None:
         return None
     steps = batch["global_free_steps"][0].tolist()
     poses, accum = batch["pose"][0], batch["accum_map"][0]
-    T = poses.shape[0]
-    out = accum.clone().float()
     if accum.shape[-1] != size:
         raise ValueError(f"accum_map has {accum.shape[-1]} cells, the target {size}: generate the data with the "
                          f"model's local map size")
+    T = poses.shape[0]
+    out = accum.clone().float()
     k_of_t = np.searchsorted(np.asarray(steps), np.arange(1, T + 1), side="right") - 1  # latest s_k <= t + 1
     origin, wcell = batch["global_origin"][0], float(batch["global_cell"][0])
     for k in np.unique(k_of_t[k_of_t >= 0]):
