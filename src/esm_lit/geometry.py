@@ -72,11 +72,21 @@ def wrap_angle(a: ArrayLike) -> np.ndarray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def _single_pose(a) -> bool:
+    """a is one float64 pose as an ndarray of shape (3,) or (1, 3) (the streaming hot path)."""
+    return type(a) is np.ndarray and a.dtype == np.float64 and a.shape in ((3,), (1, 3))
+
+
 def compose(a: ArrayLike, b: ArrayLike) -> np.ndarray:
     """SE(2) composition ``a ∘ b``: pose ``b`` (given in the frame of ``a``) expressed in ``a``'s parent frame.
 
     a, b: (..., 3) as (x, y, theta); broadcast. Returns (..., 3) with theta wrapped to [-pi, pi).
     """
+    if _single_pose(a) and _single_pose(b):  # the same float64 operations on Python floats (bit-identical)
+        (ax, ay, at), (bx, by, bt) = a.reshape(3).tolist(), b.reshape(3).tolist()
+        c, s = math.cos(at), math.sin(at)
+        out = np.array([ax + c * bx - s * by, ay + s * bx + c * by, (at + bt + np.pi) % (2.0 * np.pi) - np.pi])
+        return out.reshape(1, 3) if a.ndim == 2 or b.ndim == 2 else out
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
@@ -333,10 +343,16 @@ def window_to_grid_matrix(pose: ArrayLike, origin: ArrayLike, cell: float, grid_
     (px + c f - s l, py + s f + c l) has world-map normalised coords Xn = 2(x - x0)/(cell W) - 1,
     Yn = 2(y0 - y)/(cell H) - 1, which is affine in (xn, yn) with the matrix below.
     """
-    p = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
     H, W = grid_shape
     h, w = window_shape
     x0, y0 = float(origin[0]), float(origin[1])
+    if _single_pose(pose):  # the same float64 operations on Python floats (bit-identical)
+        px, py, pt = pose.reshape(3).tolist()
+        c, s = math.cos(pt), math.sin(pt)
+        bx = 2.0 * (px - x0) / (cell * W) - 1.0
+        by = 2.0 * (y0 - py) / (cell * H) - 1.0
+        return torch.tensor([[[s * w / W, -c * h / W, bx], [c * w / H, s * h / H, by]]], dtype=torch.float64)
+    p = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
     c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
     bx = 2.0 * (p[:, 0] - x0) / (cell * W) - 1.0
     by = 2.0 * (y0 - p[:, 1]) / (cell * H) - 1.0

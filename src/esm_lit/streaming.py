@@ -10,6 +10,11 @@
 Frames are uint8 RGB (any size: resized with cv2.INTER_AREA) or float tensors (3,S,S) in [-1, 1]. The first step's
 egomotion is normally (0, 0, 0). ``global_every=k`` returns the global map only every k-th step (it costs a full
 read of the memory), None otherwise.
+
+On the CPU the stream runs a fused inference copy of the mapper and the place net (models/fused.py: BatchNorm
+folded into the convolutions, both encoders as shared GEMMs), same outputs to float round-off; it is built from the
+modules' weights at construction and rebuilt by ``reset()`` when they changed (loaded, trained, train mode).
+``fuse=False`` runs the plain modules.
 """
 from __future__ import annotations
 
@@ -20,6 +25,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from esm_lit.models.fused import FusedFrontEnd
 from esm_lit.systems.esmn_core import ESMN_DEFAULTS, build_core, parts_from_checkpoint
 from esm_lit.systems.preprocess import frames_to_network
 
@@ -28,11 +34,12 @@ class ESMNStream:
     """Streaming ESMN over existing sub-networks (eval mode, no gradients).
 
     modules: {"bvu": BVU, "place_net": net or None, "corrector": MapCorrector or None}; settings: ESMN_DEFAULTS keys
-    (must describe the same BVU/memory geometry as the modules).
+    (must describe the same BVU/memory geometry as the modules). fuse: run the fused inference copy of the nets
+    where it covers them (see the module docstring).
     """
 
     def __init__(self, modules: dict[str, nn.Module | None], settings: dict[str, Any] | None = None,
-                 device: str | torch.device = "cpu", global_every: int = 1):
+                 device: str | torch.device = "cpu", global_every: int = 1, fuse: bool = True):
         settings = dict(settings or {})
         unknown = set(settings) - set(ESMN_DEFAULTS)
         if unknown:
@@ -49,6 +56,8 @@ class ESMNStream:
         self.core = build_core(self.parts, self.settings, device=self.device)
         self.image_size = int(self.settings["image_size"])
         self.global_every = global_every
+        self.fuse = bool(fuse)
+        self._fused_sig: tuple | None = None
         self.reset()
 
     @classmethod
@@ -59,8 +68,20 @@ class ESMNStream:
         return cls(parts, h, device=device)
 
     def reset(self, start_pose=(0.0, 0.0, 0.0)) -> None:
-        """Start a new episode (empty maps, no stored places)."""
+        """Start a new episode (empty maps, no stored places); rebuilds the fused nets if the weights changed."""
+        self._refresh_fused()
         self.core.reset(start_pose)
+
+    def _refresh_fused(self) -> None:
+        """(Re)build ``core.frontend`` from the current weights unless they are unchanged since the last build."""
+        bvu, pn = self.parts["bvu"], self.parts["place_net"]
+        mapper = bvu.mapper if bvu.state_upsample == 1 else None  # the fused mapper skips observe's upsampling
+        if not self.fuse or self.device.type != "cpu" or not FusedFrontEnd.supports(mapper, pn):
+            self.core.frontend, self._fused_sig = None, None
+            return
+        sig = FusedFrontEnd.version(mapper, pn)
+        if sig != self._fused_sig:
+            self.core.frontend, self._fused_sig = FusedFrontEnd(mapper, pn), sig
 
     @torch.inference_mode()
     def step(self, frame: np.ndarray | torch.Tensor, egomotion) -> dict[str, Any]:

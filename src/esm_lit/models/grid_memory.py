@@ -110,7 +110,7 @@ class GridMemory(ABC):
         """Store place embeddings e (B,D), D = emb_channels, at the centre cell (H//2, W//2); marks it visited."""
         if e.shape != (self.batch, self.emb_channels):
             raise ValueError(f"embedding must be (B={self.batch}, D={self.emb_channels}); got {tuple(e.shape)}")
-        vals = torch.cat([e.to(self.device, self.dtype), e.new_ones(self.batch, 1).to(self.device, self.dtype)], 1)
+        vals = F.pad(e.to(self.device, self.dtype), (0, 1), value=1.0)  # (B, D + 1): the visit weight 1 appended
         self._write_cell(vals, self.map_channels)
 
     def read_embeddings(self, h: int, w: int, normalize: bool = True, min_visit: float = 1e-3) -> torch.Tensor:
@@ -194,57 +194,164 @@ class _WorldFrameMemory(GridMemory):
     @abstractmethod
     def _set_region(self, b: int, r0: int, c0: int, k0: int, values: torch.Tensor) -> None: ...
 
+    def _region_view(self, b: int, r0: int, r1: int, c0: int, c1: int, k0: int, k1: int) -> torch.Tensor | None:
+        """The stored region as a writable view (1, k1-k0, r1-r0, c1-c0) when the storage holds all of it in one
+        tensor, else None (then ``_get_region`` / ``_set_region`` copy)."""
+        return None
+
     def _reset_pose(self, batch: int) -> None:
         self.batch = batch
         self.pose = np.repeat(self.start_pose[None], batch, axis=0)
+        self._uv_cache: dict[int, tuple[tuple[bytes, bytes], dict]] = {}
 
     def move(self, delta) -> None:
         self.pose = G.compose(self.pose, _delta_np(delta, self.batch))
 
+    def _pose_points(self, b: int, key) -> np.ndarray:
+        """Grid (u, v) of agent-frame points at pose b: key (h, w) -> the (4, 2) corners of the centred h x w
+        window; key "centre" -> (1, 2) the centre cell's centre (H//2 + 0.5, W//2 + 0.5). Cached until the pose or
+        the origin changes (the corners' query computes the centre with them)."""
+        origin = np.asarray(self.origin, np.float64)
+        stamp = (self.pose[b].tobytes(), origin.tobytes())
+        entry = self._uv_cache.get(b)
+        if entry is None or entry[0] != stamp:
+            entry = self._uv_cache[b] = (stamp, {})
+        known = entry[1]
+        uv = known.get(key)
+        if uv is None:
+            pts = self._agent_points(key)
+            uv = G.world_to_grid(G.agent_to_world(self.pose[b], pts), origin, self.cell)
+            if key != "centre":
+                known["centre"], uv = uv[4:], uv[:4]
+            known[key] = uv
+        return uv
+
+    def _agent_points(self, key) -> np.ndarray:
+        """Agent-frame (f, l) points of ``_pose_points``: the centre, or an h x w window's corners then the centre."""
+        consts = self.__dict__.setdefault("_agent_consts", {})
+        pts = consts.get(key)
+        if pts is None:
+            centre = G.map_to_agent(np.array([[self.height // 2 + 0.5, self.width // 2 + 0.5]]), self.height,
+                                    self.cell)
+            if key == "centre":
+                pts = centre
+            else:
+                h, w = key
+                fl = np.array([[h / 2, w / 2], [h / 2, -w / 2], [-h / 2, w / 2], [-h / 2, -w / 2]]) * self.cell
+                pts = np.concatenate([fl, centre])
+            consts[key] = pts
+        return pts
+
     def _footprint(self, b: int, h: int, w: int, margin: int) -> tuple[int, int, int, int]:
         """Grid bounding box (r0, r1, c0, c1) of the h x w window at pose b, widened by ``margin`` cells."""
-        fl = np.array([[h / 2, w / 2], [h / 2, -w / 2], [-h / 2, w / 2], [-h / 2, -w / 2]]) * self.cell
-        uv = G.world_to_grid(G.agent_to_world(self.pose[b], fl), self.origin, self.cell)
-        return (math.floor(uv[:, 0].min()) - margin, math.ceil(uv[:, 0].max()) + margin,
-                math.floor(uv[:, 1].min()) - margin, math.ceil(uv[:, 1].max()) + margin)
+        uv = self._pose_points(b, (h, w))
+        box = self._uv_cache[b][1].get((h, w, "box"))
+        if box is None:
+            us, vs = uv[:, 0].tolist(), uv[:, 1].tolist()
+            box = self._uv_cache[b][1][(h, w, "box")] = (math.floor(min(us)), math.ceil(max(us)),
+                                                         math.floor(min(vs)), math.ceil(max(vs)))
+        return box[0] - margin, box[1] + margin, box[2] - margin, box[3] + margin
 
     def _region_origin(self, r0: int, c0: int) -> np.ndarray:
-        return G.grid_to_world(np.array([r0, c0], dtype=np.float64), self.origin, self.cell)
+        """World (x, y) of grid corner (r0, c0) (memoised: the heads revisit the same corners step after step)."""
+        origin = np.asarray(self.origin, np.float64)
+        memo = self.__dict__.setdefault("_origin_memo", {})
+        key = (r0, c0, origin.tobytes())
+        out = memo.get(key)
+        if out is None:
+            if len(memo) > 4096:
+                memo.clear()
+            out = memo[key] = G.grid_to_world(np.array([r0, c0], dtype=np.float64), origin, self.cell)
+        return out
 
     def _read_window(self, h, w, c0, c1):
         out = []
         for b in range(self.batch):
             r0, r1, q0, q1 = self._footprint(b, h, w, margin=1)
-            region = self._get_region(b, r0, r1, q0, q1, c0, c1)
+            region = self._region_view(b, r0, r1, q0, q1, c0, c1)
+            if region is None:
+                region = self._get_region(b, r0, r1, q0, q1, c0, c1)
             theta = G.window_to_grid_matrix(self.pose[b], self._region_origin(r0, q0), self.cell,
                                             (r1 - r0, q1 - q0), (h, w)).to(self.device, self.dtype)
-            grid = F.affine_grid(theta, [1, c1 - c0, h, w], align_corners=False)
+            grid = _affine_grid(theta, h, w)
             out.append(F.grid_sample(region, grid, mode="bilinear", padding_mode="zeros", align_corners=False))
-        return torch.cat(out, 0)
+        return out[0] if self.batch == 1 else torch.cat(out, 0)
 
     def _write_window(self, values, c0, read=None):
         h, w = values.shape[-2:]
+        k = values.shape[1]
         values = values.detach()
         change = None if read is None else values - read.detach()
         for b in range(self.batch):
             r0, r1, q0, q1 = self._footprint(b, h, w, margin=0)
-            theta = G.grid_to_window_matrix(self.pose[b], self._region_origin(r0, q0), self.cell,
-                                            (r1 - r0, q1 - q0), (h, w)).to(self.device, self.dtype)
-            grid = F.affine_grid(theta, [1, 1, r1 - r0, q1 - q0], align_corners=False)
-            mask = F.grid_sample(values.new_ones(1, 1, h, w), grid, mode="nearest", padding_mode="zeros",
+            # grid_to_window_matrix: the inverse of window_to_grid_matrix (here in closed form: a 2x3 affine)
+            fwd = G.window_to_grid_matrix(self.pose[b], self._region_origin(r0, q0), self.cell,
+                                          (r1 - r0, q1 - q0), (h, w))
+            theta = _affine_inverse(fwd, self.dtype).to(self.device)
+            grid = _affine_grid(theta, r1 - r0, q1 - q0)
+            mask = F.grid_sample(_ones(h, w, values), grid, mode="nearest", padding_mode="zeros",
                                  align_corners=False)
             src = values[b:b + 1] if change is None else change[b:b + 1]
             vals = F.grid_sample(src, grid, mode="bilinear", padding_mode="border", align_corners=False)
-            old = self._get_region(b, r0, r1, q0, q1, c0, c0 + values.shape[1])
+            region = self._region_view(b, r0, r1, q0, q1, c0, c0 + k) if change is not None else None
+            if region is not None:  # old + mask * change, in place: (1 - mask) old + mask (old + change) exactly
+                region.addcmul_(mask, vals)
+                continue
+            old = self._get_region(b, r0, r1, q0, q1, c0, c0 + k)
             self._set_region(b, r0, q0, c0, (1 - mask) * old + mask * (vals if change is None else old + vals))
 
     def _write_cell(self, values, c0):
-        centre = G.map_to_agent(np.array([self.height // 2 + 0.5, self.width // 2 + 0.5]), self.height, self.cell)
         values = values.detach()
         for b in range(self.batch):
-            uv = G.world_to_grid(G.agent_to_world(self.pose[b], centre), self.origin, self.cell)
+            uv = self._pose_points(b, "centre")[0]
             r, c = int(math.floor(uv[0])), int(math.floor(uv[1]))
-            self._set_region(b, r, c, c0, values[b:b + 1, :, None, None])
+            cell = self._region_view(b, r, r + 1, c, c + 1, c0, c0 + values.shape[1])
+            if cell is not None:
+                cell.view(-1).copy_(values[b])
+            else:
+                self._set_region(b, r, c, c0, values[b:b + 1, :, None, None])
+
+
+_BASE_GRIDS: dict[tuple, torch.Tensor] = {}
+
+
+def _affine_grid(theta: torch.Tensor, h: int, w: int) -> torch.Tensor:
+    """``F.affine_grid(theta (1,2,3), [1, C, h, w], align_corners=False)`` with the base grid cached per size: the
+    same product (1, h*w, 3) @ theta^T that affine_grid computes, so the same values."""
+    key = (h, w, theta.dtype, theta.device)
+    base = _BASE_GRIDS.get(key)
+    if base is None:
+        if len(_BASE_GRIDS) > 1024:
+            _BASE_GRIDS.clear()
+        eye = torch.eye(2, 3, dtype=theta.dtype, device=theta.device)[None]
+        xy = F.affine_grid(eye, [1, 1, h, w], align_corners=False)
+        base = _BASE_GRIDS[key] = torch.cat([xy, torch.ones_like(xy[..., :1])], -1).reshape(1, h * w, 3)
+    return torch.bmm(base, theta.transpose(1, 2)).view(1, h, w, 2)
+
+
+def _affine_inverse(theta: torch.Tensor, dtype: torch.dtype = torch.float64) -> torch.Tensor:
+    """(B, 2, 3) float64 affine maps [A | t] -> their inverses [A^-1 | -A^-1 t] (closed-form 2x2 inverse, computed
+    in float64, returned as ``dtype``)."""
+    rows = []
+    for (a, b, t0), (c, d, t1) in theta.tolist():
+        det = a * d - b * c
+        ia, ib, ic, id_ = d / det, -b / det, -c / det, a / det
+        rows.append([[ia, ib, -(ia * t0 + ib * t1)], [ic, id_, -(ic * t0 + id_ * t1)]])
+    return torch.tensor(rows, dtype=dtype)
+
+
+_ONES: dict[tuple, torch.Tensor] = {}
+
+
+def _ones(h: int, w: int, like: torch.Tensor) -> torch.Tensor:
+    """A cached (1, 1, h, w) tensor of ones of ``like``'s dtype and device (read only)."""
+    key = (h, w, like.dtype, like.device)
+    t = _ONES.get(key)
+    if t is None:
+        if len(_ONES) > 64:
+            _ONES.clear()
+        t = _ONES[key] = like.new_ones(1, 1, h, w)
+    return t
 
 
 class WorldMemory(_WorldFrameMemory):
@@ -267,6 +374,14 @@ class WorldMemory(_WorldFrameMemory):
         a0, a1, b0, b1 = max(r0, 0), min(r0 + h, self.height), max(c0, 0), min(c0 + w, self.width)
         if a0 < a1 and b0 < b1:
             self.grid[b:b + 1, k0:k0 + values.shape[1], a0:a1, b0:b1] = values[:, :, a0 - r0:a1 - r0, b0 - c0:b1 - c0]
+
+    def _region_view(self, b, r0, r1, c0, c1, k0, k1):
+        if r0 < 0 or c0 < 0 or r1 > self.height or c1 > self.width:
+            return None
+        g = self.grid
+        sb, sk, sr, sc = g.stride()
+        return g.as_strided((1, k1 - k0, r1 - r0, c1 - c0), (sb, sk, sr, sc),
+                            g.storage_offset() + b * sb + k0 * sk + r0 * sr + c0 * sc)
 
     def world_map(self, channel: int = 0) -> torch.Tensor:
         """The world-frame grid (B,H,W): row 0 at ``origin``, rows south, columns east."""

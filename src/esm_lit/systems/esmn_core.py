@@ -108,6 +108,9 @@ class ESMNCore:
             raise ValueError(f"correct_gap={correct_gap} must be >= 0 steps")
         self.correct_size, self.correct_gap = correct_size, int(correct_gap)
         self.store_embeddings = store_embeddings and memory.emb_channels > 0
+        #: optional inference copy of the mapper / place net, ``frame -> (value, conf, embedding)`` with None for a
+        #: net it does not cover (models/fused.py; set by ESMNStream, never in training)
+        self.frontend = None
         if detector is not None:
             detector.similarity = self.similarity
         self.reset()
@@ -150,7 +153,8 @@ class ESMNCore:
         d = delta.reshape(1, 3).to(frame.dtype)
         self.pose = compose(self.pose, d[0].detach().double().cpu().numpy())
         self.memory.move(d)
-        value, conf = self.bvu.observe(frame)
+        fast = self.frontend(frame) if self.frontend is not None else (None, None, None)
+        value, conf = fast[:2] if fast[0] is not None else self.bvu.observe(frame)
         if self.registration is not None:
             self.poses.append(self.pose.copy())
             view = self.bvu.single_from_observation(value, conf)[0].detach()
@@ -165,7 +169,7 @@ class ESMNCore:
             self.memory.write_local(local)
         emb, match, corrected = None, None, False
         if self.place_net is not None:
-            emb = self.place_net(frame)
+            emb = fast[2] if fast[2] is not None else self.place_net(frame)
             if self.store_embeddings:
                 self.memory.write_embedding(emb.detach())
             if self.detector is not None:

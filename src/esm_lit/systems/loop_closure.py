@@ -102,7 +102,8 @@ class LoopClosureDetector:
     def reset(self) -> None:
         """Forget every stored step (start of a new episode)."""
         self._desc: torch.Tensor | None = None
-        self._pos = torch.zeros(0, 2, dtype=torch.float64)
+        self._pos_np = np.zeros((0, 2), dtype=np.float64)  # positions; ``_pos`` is a torch view of the same memory
+        self._pos = torch.from_numpy(self._pos_np)
         self._n = 0
 
     def __len__(self) -> int:
@@ -118,32 +119,46 @@ class LoopClosureDetector:
         """(M, 2) stored positions (metres), step order."""
         return self._pos[: self._n]
 
+    @staticmethod
+    def _xy(position: np.ndarray | torch.Tensor) -> np.ndarray:
+        if isinstance(position, torch.Tensor):
+            position = position.detach().cpu().numpy()
+        return np.asarray(position, dtype=np.float64).reshape(-1)[:2]
+
     def add(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor) -> None:
-        """Store the descriptor (D,) and position (2,) of the next step."""
+        """Store the descriptor (D,) and position (2,) of the next step (buffers grow by doubling)."""
         d = descriptor.detach().reshape(-1)
         if self._desc is None:
             self._desc = torch.empty(64, d.numel(), dtype=d.dtype, device=d.device)
-            self._pos = torch.empty(64, 2, dtype=torch.float64)
+            self._pos_np = np.empty((64, 2), dtype=np.float64)
+            self._pos = torch.from_numpy(self._pos_np)
         if d.numel() != self._desc.shape[1]:
             raise ValueError(f"descriptor has {d.numel()} values, the store holds {self._desc.shape[1]}")
         if self._n == self._desc.shape[0]:
             self._desc = torch.cat([self._desc, torch.empty_like(self._desc)])
-            self._pos = torch.cat([self._pos, torch.empty_like(self._pos)])
+            self._pos_np = np.concatenate([self._pos_np, np.empty_like(self._pos_np)])
+            self._pos = torch.from_numpy(self._pos_np)
         self._desc[self._n] = d
-        self._pos[self._n] = torch.as_tensor(np.asarray(position, dtype=np.float64).reshape(-1)[:2])
+        self._pos_np[self._n] = self._xy(position)
         self._n += 1
 
     def query(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor) -> tuple[float, int]:
-        """Best admissible earlier step for the *next* step (index ``len(self)``): (score, match or -1)."""
+        """Best admissible earlier step for the *next* step (index ``len(self)``): (score, match or -1).
+
+        The masks of ``admissible_mask``, evaluated on the stored prefix the recency gate leaves (steps
+        ``0 .. t - recent_window``) in numpy; the similarity is computed for the admissible steps only."""
         t = self._n
-        if t == 0:
+        m = min(t, t - self.recent_window + 1)
+        if m <= 0:
             return 0.0, -1
-        cur = torch.as_tensor(np.asarray(position, dtype=np.float64).reshape(-1)[:2])
-        mask = admissible_mask(t, self.positions, cur, self.radius_m, self.recent_window)
-        idx = torch.nonzero(mask).reshape(-1)
-        if idx.numel() == 0:
-            return 0.0, -1
-        sims = self.similarity(descriptor.detach().reshape(-1), self.descriptors[idx.to(self._desc.device)])
+        if self.radius_m is None:
+            idx = np.arange(m)
+        else:
+            d2 = ((self._pos_np[:m] - self._xy(position)) ** 2).sum(-1)
+            idx = np.flatnonzero(d2 < self.radius_m ** 2)
+            if idx.size == 0:
+                return 0.0, -1
+        sims = self.similarity(descriptor.detach().reshape(-1), self._desc[torch.from_numpy(idx).to(self._desc.device)])
         best = int(torch.argmax(sims))
         return float(sims[best].clamp_min(0.0)), int(idx[best])
 
