@@ -351,7 +351,7 @@ def window_to_grid_matrix(pose: ArrayLike, origin: ArrayLike, cell: float, grid_
         c, s = math.cos(pt), math.sin(pt)
         bx = 2.0 * (px - x0) / (cell * W) - 1.0
         by = 2.0 * (y0 - py) / (cell * H) - 1.0
-        return torch.tensor([[[s * w / W, -c * h / W, bx], [c * w / H, s * h / H, by]]], dtype=torch.float64)
+        return torch.from_numpy(np.array([[[s * w / W, -c * h / W, bx], [c * w / H, s * h / H, by]]]))
     p = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
     c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
     bx = 2.0 * (p[:, 0] - x0) / (cell * W) - 1.0

@@ -101,6 +101,7 @@ class _Down:
         self._cols = self.u.as_strided((G, o, o, 2, 8 * c), (q * r, r, 4 * c, r, 1))
         self._Xv = self.X.view(G, o, o, 2, 8 * c)
         self._src: torch.Tensor | None = None
+        self.in_relu = False  # apply the producer's ReLU while copying the input in (``_defer_relu``)
 
     def _source(self, x: torch.Tensor) -> torch.Tensor:
         sg, si, sj, sc = x.stride()
@@ -111,7 +112,7 @@ class _Down:
         self._src = self._source(x)
 
     def __call__(self, x: torch.Tensor | None = None) -> torch.Tensor:
-        self._dst.copy_(self._src if x is None else self._source(x))
+        _load(self._dst, self._src if x is None else self._source(x), self.in_relu)
         self._Xv.copy_(self._cols)
         torch.baddbmm(self.b, self.X, self.w, out=self.out)
         if self.relu:
@@ -141,6 +142,7 @@ class _Up:
         self._cols = self.xp.as_strided((2, 2, h, h, 2, 2 * c), (r, c, r, c, r, 1))
         self._Xv = self.X.view(2, 2, h, h, 2, 2 * c)
         self._pairs: tuple[torch.Tensor, torch.Tensor] | None = None
+        self.in_relu = False
 
     def bind(self, x) -> None:
         h, c = self.H, self.C
@@ -153,8 +155,7 @@ class _Up:
         self._pairs = (dst, x)
 
     def __call__(self) -> torch.Tensor:
-        dst, src = self._pairs
-        dst.copy_(src)
+        _load(*self._pairs, self.in_relu)
         self._Xv.copy_(self._cols)
         torch.baddbmm(self.b, self.X, self.w, out=self.out)
         if self.relu:
@@ -180,26 +181,43 @@ class _UpTaps(_Up):
         self.xp = torch.zeros(p, p, c)
         wf = weight.flip(2, 3).reshape(c, co, 2, 2, 2, 2)  # (c, co, a, r, b, s)
         self.w = wf.permute(0, 3, 5, 2, 4, 1).reshape(c, 16 * co).float().contiguous()  # columns (r, s, a, b, co)
-        self.b = bias.float().reshape(co, 1, 1).contiguous()
+        # the bias rides on tap (0, 0) of every phase: each output pixel reads that tap exactly once
+        self.b = torch.zeros(4, 4, co)
+        self.b[:, 0] = bias.float()
+        self.b = self.b.reshape(1, 16 * co)
         self.Y = torch.empty(p * p, 16 * co)
         k = 16 * co  # Y[(i + r + a) * p + (j + s + b), ((r * 2 + s) * 4 + a * 2 + b) * co + o]
         self._taps = [self.Y.as_strided((co, h, 2, h, 2), (1, p * k, p * k + 8 * co, k, k + 4 * co),
                                         a * p * k + b * k + (a * 2 + b) * co) for a in (0, 1) for b in (0, 1)]
         self._pairs = None
+        self.in_relu = False
 
     def __call__(self) -> torch.Tensor:
-        dst, src = self._pairs
-        dst.copy_(src)
+        _load(*self._pairs, self.in_relu)
         h, co = self.H, self.Co
         n = 2 * h
-        torch.mm(self.xp.view(-1, self.C), self.w, out=self.Y)
+        torch.addmm(self.b, self.xp.view(-1, self.C), self.w, out=self.Y)
         out = torch.empty(co, n, n)
         o5 = out.as_strided((co, h, 2, h, 2), (n * n, 2 * n, n, 2, 1))
         t = self._taps
         torch.add(t[0], t[1], out=o5)
         o5.add_(t[2])
         o5.add_(t[3])
-        return out.add_(self.b)
+        return out
+
+
+def _load(dst: torch.Tensor, src: torch.Tensor, relu: bool) -> None:
+    """dst <- src (a layer's input copy), through the producing layer's ReLU when it was deferred to here."""
+    if relu:
+        torch.clamp_min(src, 0.0, out=dst)
+    else:
+        dst.copy_(src)
+
+
+def _defer_relu(producer, consumer) -> None:
+    """Move ``producer``'s ReLU into ``consumer``'s input copy (it reads every output element once)."""
+    if producer.relu:
+        producer.relu, consumer.in_relu = False, True
 
 
 def _chw_to_hwc(w: torch.Tensor, c: int, dim: int) -> torch.Tensor:
@@ -259,6 +277,7 @@ class FusedFrontEnd:
                     layer.bind(prev.out.view(layer.G, o, o, layer.C))
                 else:  # the shared first layer's filters, split into the two nets' channel groups
                     layer.bind(prev.out.view(o, o, layer.G, layer.C).permute(2, 0, 1, 3))
+                _defer_relu(prev, layer)
         # encoder outputs as FC inputs: (G, 1, 16 Co) rows, pixels row-major, channels last
         self._feats = [chain[-1].out.view(chain[-1].G, 1, -1) for chain in self.encoders]
         self._heads()
@@ -348,8 +367,10 @@ class FusedFrontEnd:
                 self.decoder.append(_UpTaps(w, b, size) if i == len(layers) - 1 else _Up(w, b, size, r))
             first = self.decoder[0]
             first.bind(self._z.view(first.H, first.H, first.C))
+            first.in_relu = True  # the last FC layer's ReLU, applied while loading the decoder
             for prev, layer in zip(self.decoder, self.decoder[1:]):
                 layer.bind(prev)
+                _defer_relu(prev, layer)
 
     # -- forward -------------------------------------------------------------------------------------------
     def __call__(self, frames: torch.Tensor):
@@ -374,7 +395,7 @@ class FusedFrontEnd:
         value = conf = emb = None
         if self.mapper is not None:
             w, b = self.map_fc[1]
-            torch.addmm(b, self._hm, w, out=self._z).relu_()
+            torch.addmm(b, self._hm, w, out=self._z)  # its ReLU: in decoder[0]'s input copy
             for layer in self.decoder[:-1]:
                 layer()
             out = self.decoder[-1]()

@@ -274,7 +274,7 @@ class _WorldFrameMemory(GridMemory):
             theta = G.window_to_grid_matrix(self.pose[b], self._region_origin(r0, q0), self.cell,
                                             (r1 - r0, q1 - q0), (h, w)).to(self.device, self.dtype)
             grid = _affine_grid(theta, h, w)
-            out.append(F.grid_sample(region, grid, mode="bilinear", padding_mode="zeros", align_corners=False))
+            out.append(torch.grid_sampler(region, grid, _BILINEAR, _ZEROS, False))  # = F.grid_sample(...)
         return out[0] if self.batch == 1 else torch.cat(out, 0)
 
     def _write_window(self, values, c0, read=None):
@@ -289,10 +289,9 @@ class _WorldFrameMemory(GridMemory):
                                           (r1 - r0, q1 - q0), (h, w))
             theta = _affine_inverse(fwd, self.dtype).to(self.device)
             grid = _affine_grid(theta, r1 - r0, q1 - q0)
-            mask = F.grid_sample(_ones(h, w, values), grid, mode="nearest", padding_mode="zeros",
-                                 align_corners=False)
+            mask = torch.grid_sampler(_ones(h, w, values), grid, _NEAREST, _ZEROS, False)
             src = values[b:b + 1] if change is None else change[b:b + 1]
-            vals = F.grid_sample(src, grid, mode="bilinear", padding_mode="border", align_corners=False)
+            vals = torch.grid_sampler(src, grid, _BILINEAR, _BORDER, False)
             region = self._region_view(b, r0, r1, q0, q1, c0, c0 + k) if change is not None else None
             if region is not None:  # old + mask * change, in place: (1 - mask) old + mask (old + change) exactly
                 region.addcmul_(mask, vals)
@@ -313,6 +312,8 @@ class _WorldFrameMemory(GridMemory):
 
 
 _BASE_GRIDS: dict[tuple, torch.Tensor] = {}
+#: torch.grid_sampler's enums (what F.grid_sample passes it for mode / padding_mode), align_corners=False throughout
+_BILINEAR, _NEAREST, _ZEROS, _BORDER = 0, 1, 0, 1
 
 
 def _affine_grid(theta: torch.Tensor, h: int, w: int) -> torch.Tensor:
@@ -337,7 +338,10 @@ def _affine_inverse(theta: torch.Tensor, dtype: torch.dtype = torch.float64) -> 
         det = a * d - b * c
         ia, ib, ic, id_ = d / det, -b / det, -c / det, a / det
         rows.append([[ia, ib, -(ia * t0 + ib * t1)], [ic, id_, -(ic * t0 + id_ * t1)]])
-    return torch.tensor(rows, dtype=dtype)
+    np_dtype = {torch.float32: np.float32, torch.float64: np.float64}.get(dtype)
+    if np_dtype is None:
+        return torch.from_numpy(np.array(rows)).to(dtype)
+    return torch.from_numpy(np.array(rows, dtype=np_dtype))  # rounded from float64 as Tensor.to would
 
 
 _ONES: dict[tuple, torch.Tensor] = {}

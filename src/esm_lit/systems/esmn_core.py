@@ -151,8 +151,9 @@ class ESMNCore:
         """frame (1,3,S,S) in [-1, 1]; delta (1,3) measured egomotion. Returns {"local": (1,N,N), "embedding":
         (1,D) or None, "match": LoopClosureMatch or None, "corrected": bool, "pose": (3,) measured pose}."""
         d = delta.reshape(1, 3).to(frame.dtype)
-        self.pose = compose(self.pose, d[0].detach().double().cpu().numpy())
-        self.memory.move(d)
+        dn = d.detach().double().cpu().numpy()  # (1, 3) float64: the egomotion as the network's dtype holds it
+        self.pose = compose(self.pose, dn[0])
+        self.memory.move(d if isinstance(self.memory, EgocentricMemory) else dn)  # world-frame heads: numpy poses
         fast = self.frontend(frame) if self.frontend is not None else (None, None, None)
         value, conf = fast[:2] if fast[0] is not None else self.bvu.observe(frame)
         if self.registration is not None:

@@ -151,16 +151,17 @@ class LoopClosureDetector:
         m = min(t, t - self.recent_window + 1)
         if m <= 0:
             return 0.0, -1
-        if self.radius_m is None:
-            idx = np.arange(m)
+        if self.radius_m is None:  # every stored step of the prefix: a view of the store
+            idx, stored = None, self._desc[:m]
         else:
             d2 = ((self._pos_np[:m] - self._xy(position)) ** 2).sum(-1)
             idx = np.flatnonzero(d2 < self.radius_m ** 2)
             if idx.size == 0:
                 return 0.0, -1
-        sims = self.similarity(descriptor.detach().reshape(-1), self._desc[torch.from_numpy(idx).to(self._desc.device)])
+            stored = self._desc.index_select(0, torch.from_numpy(idx).to(self._desc.device))
+        sims = self.similarity(descriptor.detach().reshape(-1), stored)
         best = int(torch.argmax(sims))
-        return float(sims[best].clamp_min(0.0)), int(idx[best])
+        return max(float(sims[best]), 0.0), best if idx is None else int(idx[best])
 
     def step(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor) -> LoopClosureMatch | None:
         """Query, then store the current step. Returns the match when ``score >= alpha``, else None."""
