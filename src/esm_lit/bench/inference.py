@@ -12,8 +12,9 @@ Figures, measured in the same run on the same frames and egomotion:
 One torch thread (batch-1 streaming; also keeps the figures stable on a shared machine).
 
 Nets: mapper "small" and place net "small" (64 px frames, 128-D embeddings), eval mode, untrained weights (speed does
-not depend on them). The global map is not read back per step (``global_every=0``); reading it costs one more
-window resample (see ``global_read_ms``).
+not depend on them), run by the stream's fused inference copy (models/fused.py, the same outputs to float round-off;
+``ESMNStream(fuse=False)`` runs the plain modules). The global map is not read back per step (``global_every=0``);
+reading it costs one more window resample (see ``global_read_ms``).
 """
 from __future__ import annotations
 

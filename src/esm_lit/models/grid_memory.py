@@ -317,8 +317,10 @@ _BILINEAR, _NEAREST, _ZEROS, _BORDER = 0, 1, 0, 1
 
 
 def _affine_grid(theta: torch.Tensor, h: int, w: int) -> torch.Tensor:
-    """``F.affine_grid(theta (1,2,3), [1, C, h, w], align_corners=False)`` with the base grid cached per size: the
-    same product (1, h*w, 3) @ theta^T that affine_grid computes, so the same values."""
+    """``F.affine_grid(theta (1,2,3), [1, C, h, w], align_corners=False)`` with the base grid cached per size (windows
+    up to 128 x 128 cells): the same product (1, h*w, 3) @ theta^T that affine_grid computes, so the same values."""
+    if h * w > 128 * 128:  # large windows (the whole memory): building and keeping the base costs more than it saves
+        return F.affine_grid(theta, [1, 1, h, w], align_corners=False)
     key = (h, w, theta.dtype, theta.device)
     base = _BASE_GRIDS.get(key)
     if base is None:

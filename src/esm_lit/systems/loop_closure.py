@@ -159,7 +159,7 @@ class LoopClosureDetector:
             if idx.size == 0:
                 return 0.0, -1
             stored = self._desc.index_select(0, torch.from_numpy(idx).to(self._desc.device))
-        sims = self.similarity(descriptor.detach().reshape(-1), stored)
+        sims = self.similarity(descriptor.detach().reshape(-1), stored)  # only the admissible rows, as before
         best = int(torch.argmax(sims))
         return max(float(sims[best]), 0.0), best if idx is None else int(idx[best])
 
