@@ -47,10 +47,10 @@ def test_fused_stream_equals_the_plain_modules(memory):
         a, b = fast.step(frames[t], moves[t]), plain.step(frames[t], moves[t])
         assert (a["local"] - b["local"]).abs().max() < 1e-5
         assert (a["global"] - b["global"]).abs().max() < 1e-5
-        assert (a["loop_closure"] is None) == (b["loop_closure"] is None)
-        if a["loop_closure"] is not None:
-            assert (a["loop_closure"].step, a["loop_closure"].match) == (b["loop_closure"].step, b["loop_closure"].match)
-            assert abs(a["loop_closure"].score - b["loop_closure"].score) < 1e-5
+        ma, mb = a["loop_closure"], b["loop_closure"]
+        assert (ma is None) == (mb is None)
+        if ma is not None:
+            assert (ma.step, ma.match) == (mb.step, mb.match) and abs(ma.score - mb.score) < 1e-5
         np.testing.assert_array_equal(a["pose"], b["pose"])
     assert fast.core.matches  # alpha=0 with a wide gate: the search ran on every step after the recent window
     emb = fast.core.detector.descriptors - plain.core.detector.descriptors
