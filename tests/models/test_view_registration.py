@@ -10,6 +10,7 @@ from torch import nn
 from esm_lit import geometry as G
 from esm_lit.models import BVU
 from esm_lit.models.merge import GatedMerge
+from esm_lit.models.pose_graph import PoseGraph
 from esm_lit.models.view_registration import ViewRegistration
 from esm_lit.systems.esmn_core import ESMNCore, build_memory
 from esm_lit.systems.loop_closure import LoopClosureDetector
@@ -70,32 +71,76 @@ class FrameCode(nn.Module):
         return frames[:, 2].flatten(1)[:, :8]
 
 
+V1 = _view(1)
+HOME = torch.stack([2 * V1 - 1, torch.ones(32, 32), torch.ones(32, 32)])[None]     # the view at home, code +1
+FWD, TURN = np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.0, np.radians(10.0)])
+ROUTE = [np.zeros(3)] + [FWD] * 30 + [TURN] * 18 + [FWD] * 30 + [TURN] * 18          # out, about turn, back
+BIASED = [d + np.array([0.0, 0.0, np.radians(0.6)]) * (d[2] != 0) for d in ROUTE]  # the HDU over-turns
+
+
+def _frames(seed: int = 2) -> list[torch.Tensor]:
+    """The home view at the first and last step; in between empty views, each with a code of its own (no two
+    blank steps look like the same place)."""
+    g = torch.Generator().manual_seed(seed)
+    blank = [torch.stack([-torch.ones(32, 32), torch.ones(32, 32), 4 * torch.rand(32, 32, generator=g) - 2])[None]
+             for _ in ROUTE]
+    return [HOME if t in (0, len(ROUTE) - 1) else blank[t] for t in range(len(ROUTE))]
+
+
+def _core(kind: str) -> ESMNCore:
+    bvu = BVU(FrameIsTheMap(), GatedMerge(), map_extent=EXTENT, map_size=32)
+    det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=3.0, recent_window=40, alpha=0.9)
+    reg = ViewRegistration(EXTENT, fraction=1.0) if kind in ("register", "posegraph") else None
+    return ESMNCore(bvu, FrameCode(), build_memory("world", 100, EXTENT / 32, 8, False, map_channels=2), det,
+                    store_embeddings=False, registration=reg,
+                    pose_graph=PoseGraph(every=4) if kind == "posegraph" else None)
+
+
 def test_the_core_corrects_its_pose_on_a_loop_closure():
-    V = _view(1)
-    home = torch.stack([2 * V - 1, torch.ones(32, 32), torch.ones(32, 32)])[None]     # the view at home, code +1
-    g = torch.Generator().manual_seed(2)
-
-    def blank():  # an empty view with a code of its own (no two blank steps look like the same place)
-        return torch.stack([-torch.ones(32, 32), torch.ones(32, 32), 4 * torch.rand(32, 32, generator=g) - 2])[None]
-
-    fwd, turn = np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.0, np.radians(10.0)])
-    route = [np.zeros(3)] + [fwd] * 30 + [turn] * 18 + [fwd] * 30 + [turn] * 18          # out, about turn, back
-    biased = [d + np.array([0.0, 0.0, np.radians(0.6)]) * (d[2] != 0) for d in route]  # the HDU over-turns
     out = {}
-    for kind in ("none", "register"):
-        bvu = BVU(FrameIsTheMap(), GatedMerge(), map_extent=EXTENT, map_size=32)
-        det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=3.0, recent_window=40, alpha=0.9)
-        reg = ViewRegistration(EXTENT, fraction=1.0) if kind == "register" else None
-        core = ESMNCore(bvu, FrameCode(), build_memory("world", 100, EXTENT / 32, 8, False, map_channels=2), det,
-                        store_embeddings=False, registration=reg)
+    for kind in ("none", "register", "posegraph"):
+        core = _core(kind)
         core.reset()
-        for t, d in enumerate(biased):
-            frame = home if t in (0, len(route) - 1) else blank()
+        for frame, d in zip(_frames(), BIASED):
             core.step(frame, torch.tensor(d, dtype=torch.float32)[None])
-        truth = G.integrate(np.array(route))[-1]
-        err = G.relative(truth, core.pose)
-        out[kind] = (np.hypot(*err[:2]), abs(np.degrees(err[2])), core)
+        truth = G.integrate(np.array(ROUTE))
+        err = G.relative(truth[-1], core.pose)
+        out[kind] = (np.hypot(*err[:2]), abs(np.degrees(err[2])), core, truth)
     assert out["none"][1] > 15.0  # 36 turn steps x 0.6 deg of bias
-    assert [m.match for m in out["register"][2].matches] == [0]  # the return recognised home
-    assert out["register"][2].corrections == [len(route) - 1]
-    assert out["register"][0] < 0.25 and out["register"][1] < 2.5  # back where it truly is, up to the grid step
+    for kind in ("register", "posegraph"):
+        assert [m.match for m in out[kind][2].matches] == [0]  # the return recognised home
+        assert out[kind][2].corrections == [len(ROUTE) - 1]
+        assert out[kind][0] < 0.25 and out[kind][1] < 2.5  # back where it truly is, up to the grid step
+    # the pose graph also straightens the way there and back: the far end moves towards the truth
+    core, truth = out["posegraph"][2], out["posegraph"][3]
+    dead = G.integrate(np.array(BIASED))
+    far = 70  # on the way back
+    e_dead, e_graph = (np.hypot(*G.relative(truth[far], p[far])[:2]) for p in (dead, np.asarray(core.poses)))
+    assert e_graph < 0.5 * e_dead
+
+
+def test_the_pose_graph_redraw_is_the_map_drawn_on_those_poses():
+    """Redrawing the memory on a trajectory equals running the BVU and memory along it from the start."""
+    frames, truth = _frames(), G.integrate(np.array(ROUTE))
+    core = _core("posegraph")
+    core.reset()
+    for frame, d in zip(frames[:-1], BIASED[:-1]):  # no loop closure yet: the map is drawn on the biased poses
+        core.step(frame, torch.tensor(d, dtype=torch.float32)[None])
+    core._redraw(truth[:-1])
+    ref = _core("none")
+    ref.reset()
+    for frame, d in zip(frames[:-1], G.deltas_from_poses(truth[:-1])):
+        ref.step(frame, torch.tensor(d, dtype=torch.float32)[None])
+    np.testing.assert_allclose(core.pose, ref.pose, atol=1e-6)
+    assert (ref.memory.world_map() - core.memory.world_map()).abs().max() < 1e-4
+    torch.testing.assert_close(core.global_map(), ref.global_map(), atol=1e-4, rtol=0)
+
+
+def test_posegraph_needs_registration_and_a_world_memory():
+    bvu = BVU(FrameIsTheMap(), GatedMerge(), map_extent=EXTENT, map_size=32)
+    with pytest.raises(ValueError, match="registration"):
+        ESMNCore(bvu, FrameCode(), build_memory("world", 100, EXTENT / 32, 8, False, map_channels=2), None,
+                 pose_graph=PoseGraph())
+    with pytest.raises(ValueError, match="world-frame memory"):
+        ESMNCore(bvu, FrameCode(), build_memory("egocentric", 100, EXTENT / 32, 8, False, map_channels=2), None,
+                 registration=ViewRegistration(EXTENT), pose_graph=PoseGraph())

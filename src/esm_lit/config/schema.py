@@ -154,7 +154,7 @@ class ESMNConfig(_OptimConfig):
     radius_m: float = 3.1622776601683795  # loop-closure closeness mask radius (authors: sqrt(10) m)
     recent_window: int = 80               # recent-visit exclusion window, steps
     alpha: float = 0.9                    # loop-closure threshold
-    corrector: str = "none"              # none | 3dcnn (paper) | register (ViewRegistration on loop closures)
+    corrector: str = "none"              # none | 3dcnn (paper) | register (ViewRegistration) | posegraph (PoseGraph)
     corrector_kwargs: dict[str, Any] = field(default_factory=dict)
     history: int = 4
     history_every: int = 16

@@ -13,6 +13,9 @@ episode (``LongEpisodeDataModule``; the HDU reports ``delta_measured``):
 * "HDU+BVU+PU+GU (registration)" (``register=True``, needs ``pu_ckpt``): our variant of the correction, the pose
   corrected on each loop closure (at most one every ``register_gap`` steps) by registering the current view's map
   with the recalled one's (``corrector: register``; ``register_kwargs`` go to ViewRegistration).
+* "HDU+BVU+PU+GU (pose graph)" (``posegraph=True``, needs ``pu_ckpt``): the registered loop closures become
+  edges of a pose graph over the whole trajectory, and the memory is redrawn from the BVU's observations at the
+  optimised poses (``corrector: posegraph``; ``posegraph_kwargs`` go to ViewRegistration / PoseGraph by name).
 
 ``egomotion="true"`` feeds the true egomotion instead. ``ceiling=True`` (default) adds the row
 "HDU+BVU (true egomotion)": the same BVU and memory without egomotion noise, i.e. what drift costs.
@@ -51,8 +54,9 @@ COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "not
 MODEL_ORDER = ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU")
 FINE_TUNED = "HDU+BVU+PU+GU (fine-tuned)"
 REGISTERED = "HDU+BVU+PU+GU (registration)"
+POSE_GRAPH = "HDU+BVU+PU+GU (pose graph)"
 CEILING = "HDU+BVU (true egomotion)"
-ROW_ORDER = (*MODEL_ORDER, FINE_TUNED, REGISTERED, CEILING)
+ROW_ORDER = (*MODEL_ORDER, FINE_TUNED, REGISTERED, POSE_GRAPH, CEILING)
 
 
 def resample_centred(maps: torch.Tensor, src_extent: float, size: int, extent: float) -> torch.Tensor:
@@ -142,7 +146,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         recent_window: int = 80, history: int = 4, history_every: int = 16, correct_size: int | None = 64,
         correct_gap: int = 80, state_from_memory: bool = True, egomotion: str = "measured", gt: str = "seen",
         ceiling: bool = True, register: bool = True, register_gap: int = 20, register_kwargs: dict | None = None,
-        max_episodes: int | None = None,
+        posegraph: bool = True, posegraph_kwargs: dict | None = None, max_episodes: int | None = None,
         loggers: Any = None) -> dict[str, Any]:
     out_dir = Path(out_dir)
     # `egomotion=true` on the command line arrives as a YAML boolean
@@ -162,6 +166,11 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         parts, h = models["HDU+BVU+PU+GU"]
         models[REGISTERED] = ({**parts, "corrector": None}, {**h, "corrector": "register", "correct_gap": register_gap,
                                                              "corrector_kwargs": register_kwargs})
+    if posegraph and "HDU+BVU+PU+GU" in models:
+        parts, h = models["HDU+BVU+PU+GU"]
+        models[POSE_GRAPH] = ({**parts, "corrector": None}, {**h, "corrector": "posegraph",
+                                                             "correct_gap": register_gap,
+                                                             "corrector_kwargs": posegraph_kwargs})
     if ceiling and egomotion == "measured":
         models[CEILING] = models["HDU+BVU"]
     baselines = _baselines(lstm_ckpt, cnn3d_ckpt)

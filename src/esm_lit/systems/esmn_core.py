@@ -21,7 +21,9 @@ Per step t, with frame I_t (1,3,S,S) in [-1, 1] and measured egomotion A_t = del
    ``corrector: register`` (models/view_registration.py): the per-frame map of the current view is registered
    with the one of the recalled view; an accepted registration moves the agent's pose in the memory and the HDU's
    pose to where the match puts it, so what follows is written consistently with the place it recognised (the
-   map drawn before is not changed); or the paper's 3D-CNN (``corrector: 3dcnn``):
+   map drawn before is not changed); or ``corrector: posegraph`` (models/pose_graph.py): registrations become
+   loop edges of a pose graph over the whole trajectory, and the memory is redrawn from every step's stored BVU
+   observation on the solved trajectory (``_close_loop``, ``_redraw``); or the paper's 3D-CNN (``corrector: 3dcnn``):
    ``corrector(anchor m_t, recalled m_a, history of global maps)`` returns a corrected global map that replaces the
    memory's map channel. The corrector sees the central ``correct_size`` x ``correct_size`` window of the memory
    (the size it was trained on, ``CorrectorSystem.global_size``; None = the whole memory) and the history keeps
@@ -40,6 +42,7 @@ from esm_lit.geometry import compose, relative, warp_map
 from esm_lit.models import BVU
 from esm_lit.models.corrector import MapCorrector
 from esm_lit.models.grid_memory import EgocentricMemory, ExpandableMemory, WorldMemory
+from esm_lit.models.pose_graph import PoseGraph
 from esm_lit.models.view_registration import Registration, ViewRegistration
 from esm_lit.models.pu import pair_distance
 from esm_lit.systems.loop_closure import LoopClosureDetector, LoopClosureMatch
@@ -79,7 +82,7 @@ class ESMNCore:
                  corrector: nn.Module | None = None, distance: str = "mse", history: int = 4,
                  history_every: int = 16, store_embeddings: bool = True, correct_size: int | None = 64,
                  correct_gap: int = 80, state_from_memory: bool = True,
-                 registration: ViewRegistration | None = None):
+                 registration: ViewRegistration | None = None, pose_graph: PoseGraph | None = None):
         cell = bvu.map_extent / bvu.map_size
         if abs(memory.cell - cell) > 1e-9:
             raise ValueError(f"memory cell {memory.cell} m differs from the local map cell {cell} m "
@@ -95,6 +98,14 @@ class ESMNCore:
         if registration is not None and corrector is not None:
             raise ValueError("corrector: the 3D-CNN corrector and view registration exclude each other")
         self.registration = registration
+        if pose_graph is not None:
+            if registration is None:
+                raise ValueError("corrector: the pose graph needs a view registration for its loop edges")
+            if not state_from_memory or isinstance(memory, EgocentricMemory):
+                raise ValueError("corrector='posegraph' redraws the memory from the BVU's observations: it needs "
+                                 "state_from_memory=True and a world-frame memory (memory='world' or 'expandable')")
+        self.pose_graph = pose_graph
+        self.solve_every, self.register_every = 5, 5  # steps between solves / registrations (posegraph)
         self.bvu, self.place_net, self.memory, self.detector, self.corrector = bvu, place_net, memory, detector, \
             corrector
         self.distance, self.history, self.history_every = distance, int(history), int(history_every)
@@ -138,6 +149,9 @@ class ESMNCore:
         self.registrations: list[tuple[int, int, Registration]] = []  # (t, a, result) of every registration
         self.poses: list[np.ndarray] = []  # the HDU pose of every step (before that step's correction)
         self.views: list[torch.Tensor] = []  # uint8 (N,N) per-frame map of every step (only with registration)
+        self.observed: list[tuple] = []  # (value, conf, embedding) of every step (only with the pose graph)
+        self._start = self.pose.copy()
+        self._pending, self._solved = 0, -(10 ** 9)  # loop edges not yet solved; step of the last solve
         if self.detector is not None:
             self.detector.reset()
 
@@ -160,6 +174,10 @@ class ESMNCore:
             self.poses.append(self.pose.copy())
             view = self.bvu.single_from_observation(value, conf)[0].detach()
             self.views.append((view.clamp(0, 1) * 255).round().to(torch.uint8).cpu())
+            if self.pose_graph is not None and self.t == 0:
+                self.pose_graph.reset(self.pose)
+            elif self.pose_graph is not None:
+                self.pose_graph.add_step(d[0].double().cpu().numpy())
         if self.state_from_memory:
             n, k = self.bvu.map_size, self.bvu.state_channels
             prev = self.memory.read_local(n, n, 0, k)
@@ -175,6 +193,9 @@ class ESMNCore:
                 self.memory.write_embedding(emb.detach())
             if self.detector is not None:
                 match = self.detector.step(emb[0].detach(), self.pose[:2])
+        if self.pose_graph is not None:
+            self.observed.append((value.detach(), None if conf is None else conf.detach(),
+                                  emb.detach() if emb is not None and self.store_embeddings else None))
         if self.corrector is not None:
             self.locals.append((local[0].detach().clamp(0, 1) * 255).round().to(torch.uint8).cpu())
             if self.t % self.history_every == 0:
@@ -183,7 +204,9 @@ class ESMNCore:
                 self._correct(local, match)
                 self.corrections.append(self.t)
                 corrected = True
-        if (self.registration is not None and match is not None
+        if self.pose_graph is not None:
+            corrected = self._close_loop(match)
+        elif (self.registration is not None and match is not None
                 and (not self.corrections or self.t - self.corrections[-1] >= self.correct_gap)):
             corrected = self._register(match)
         if match is not None:
@@ -217,6 +240,53 @@ class ESMNCore:
         self.corrections.append(t)
         return True
 
+    def _close_loop(self, match: LoopClosureMatch | None) -> bool:
+        """``corrector: posegraph``. Every match is registered, from the dead-reckoned relative pose (independent
+        of earlier corrections, so one wrong edge cannot steer the next registrations); an accepted one becomes a
+        loop edge (at most one registration per ``register_every`` steps). With new edges, at most once per ``solve_every`` steps, the graph is solved; the memory is
+        redrawn on the solved trajectory at most once per ``correct_gap`` steps, and in between only the current
+        pose moves to its solved value. Returns whether the pose changed."""
+        t, g = self.t, self.pose_graph
+        if match is not None and (not self.registrations or t - self.registrations[-1][0] >= self.register_every):
+            a = match.match
+            res = self.registration(self.views[a].float() / 255.0, self.views[t].float() / 255.0,
+                                    relative(g.odometry_pose(a), g.odometry_pose(t)))
+            self.registrations.append((t, a, res))
+            if res.accepted:
+                g.add_loop(a, t, res.rel)
+                self._pending += 1
+        if not self._pending or t - self._solved < self.solve_every:
+            return False
+        g.optimize()
+        self._pending, self._solved = 0, t
+        poses = g.poses()
+        if not self.corrections or t - self.corrections[-1] >= self.correct_gap:
+            self._redraw(poses)
+            self.corrections.append(t)
+        else:
+            self.memory.move(torch.as_tensor(relative(self.pose, poses[-1]), dtype=torch.float32).reshape(1, 3))
+            self.pose = poses[-1].copy()
+            self.poses = [p.copy() for p in poses]
+        return True
+
+    def _redraw(self, poses: np.ndarray) -> None:
+        """Rebuild the memory from every step's observation at ``poses`` (S,3), the pose graph's estimates of
+        steps 0..t: the BVU's merge (eq. 1) and the memory's read and write (eq. 4, 5) replayed in order, exactly
+        as ``step`` ran them, so the map is the one the agent would have drawn on the corrected trajectory."""
+        n, k = self.bvu.map_size, self.bvu.state_channels
+        self.memory.reset(1)
+        cur = self._start
+        for q, (value, conf, emb) in zip(poses, self.observed):
+            self.memory.move(torch.as_tensor(relative(cur, q), dtype=torch.float32).reshape(1, 3))
+            cur = q
+            prev = self.memory.read_local(n, n, 0, k)
+            self.state, _ = self.bvu.merge_observation(prev.to(value.dtype), value, conf)
+            self.memory.write_local(self.state, read=prev)
+            if emb is not None:
+                self.memory.write_embedding(emb)
+        self.pose = np.asarray(poses[-1], np.float64).copy()
+        self.poses = [p.copy() for p in poses]
+
     def _correct_window(self) -> torch.Tensor:
         """(1,G,G) the central window of the map channel the corrector works on (G = correct_size or H)."""
         if self.correct_size is None:
@@ -244,8 +314,25 @@ ESMN_DEFAULTS: dict[str, Any] = dict(
     corrector="none", corrector_kwargs=None, history=4, history_every=16, correct_size=64, correct_gap=80,
     state_from_memory=True,
 )
-#: correctors: "none", the paper's learned "3dcnn", or "register" (ViewRegistration; corrector_kwargs go to it)
-CORRECTORS = ("none", "3dcnn", "register")
+#: correctors: "none", the paper's learned "3dcnn", "register" (ViewRegistration; corrector_kwargs go to it) or
+#: "posegraph" (ViewRegistration loop edges in a PoseGraph, the memory redrawn; corrector_kwargs go to either by name)
+CORRECTORS = ("none", "3dcnn", "register", "posegraph")
+
+
+def _split_kwargs(kwargs: dict[str, Any] | None, *targets) -> list[dict[str, Any]]:
+    """Route ``kwargs`` to the constructors ``targets`` by parameter name; an unknown key raises naming it."""
+    import inspect
+
+    out: list[dict[str, Any]] = [{} for _ in targets]
+    for key, value in (kwargs or {}).items():
+        for i, cls in enumerate(targets):
+            if key in inspect.signature(cls).parameters:
+                out[i][key] = value
+                break
+        else:
+            names = sorted({p for c in targets for p in inspect.signature(c).parameters} - {"extent"})
+            raise ValueError(f"corrector_kwargs.{key}: unknown; choose from {names}")
+    return out
 
 
 def build_parts(h: dict[str, Any]) -> dict[str, nn.Module | None]:
@@ -299,12 +386,19 @@ def build_core(parts: dict[str, nn.Module | None], h: dict[str, Any], device=Non
     if h["loop_closure"] and parts["place_net"] is not None:
         det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=h["radius_m"], recent_window=h["recent_window"],
                                   alpha=h["alpha"])
-    registration = None
+    registration = graph = None
     if h["corrector"] == "register":
         try:
             registration = ViewRegistration(h["map_extent"], **(h["corrector_kwargs"] or {}))
         except (TypeError, ValueError) as e:
             raise ValueError(f"corrector_kwargs for corrector='register': {e}") from None
+    elif h["corrector"] == "posegraph":
+        try:
+            reg_kw, graph_kw = _split_kwargs(h["corrector_kwargs"], ViewRegistration, PoseGraph)
+            registration = ViewRegistration(h["map_extent"], **{"fraction": 1.0, **reg_kw})
+            graph = PoseGraph(**graph_kw)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"corrector_kwargs for corrector='posegraph': {e}") from None
     return ESMNCore(parts["bvu"], parts["place_net"], mem, det, parts["corrector"], h["distance"], h["history"],
                     h["history_every"], h["store_embeddings"], h["correct_size"], h["correct_gap"],
-                    h["state_from_memory"], registration)
+                    h["state_from_memory"], registration, graph)
