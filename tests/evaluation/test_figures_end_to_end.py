@@ -57,7 +57,8 @@ def test_fig5_fig6_table1(dataset, tmp_path):
                       t_values=(32, 64), memory_size=64, recent_window=40, max_episodes=1)
     assert [(r[0], r[1]) for r in out1["table"]] == [
         (t, m) for t in (32, 64) for m in ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU",
-                                            "HDU+BVU+PU+GU (registration)", "HDU+BVU (true egomotion)")]
+                                            "HDU+BVU+PU+GU (registration)", "HDU+BVU+PU+GU (pose graph)",
+                                            "HDU+BVU (true egomotion)")]
     capped = [r for r in out1["table"] if r[1] == "3D-CNN"]
     assert capped[0][2] == 1 and capped[1][2] == 0 and "t > model's capacity (46 steps)" in capped[1][-1]
     assert all(0.0 <= r[3] for r in out1["table"] if r[2])
