@@ -36,10 +36,13 @@ from esm_lit.metrics.loop_closure_pr import loop_closure_pr, pr_curve
 from esm_lit.metrics.loop_closure_scores import loop_closure_labels
 from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M, best_matches
 from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
-                                              PlaceUnitDescriber, similarity_matrix)
+                                              PlaceUnitDescriber, SiftOptions, check_bow_encoding,
+                                              similarity_matrix)
 
 COLUMNS = ["method", "average_precision", "precision_at_full_recall", "recall_at_full_precision", "roc_auc",
            "authors_pr_auc", "n_frames", "n_positive", "positive_rate"]
+#: ``run``'s default BoW descriptors (its bow_* keys)
+SIFT_DEFAULT = SiftOptions(sift_size=64, keypoints="dense", dense_step=4, dense_scales=(4.0,))
 COLORS = {"PU": "red", "BoW": "blue", "pixelwise": "black", "chance": "magenta"}
 
 
@@ -65,17 +68,28 @@ def place_unit(pu_ckpt: str | Path, batch_size: int = 64) -> PlaceUnitDescriber:
 
 
 def bow_vocabulary(root: str | Path, train_split: str, k: int, vocab_path: str | Path | None, seed: int = 0,
-                   frames_per_episode: int = 64, dense_step: int = 16) -> BoWVocabulary:
-    """Load ``vocab_path`` if it exists, else fit on frames of the training digit worlds (and save it there)."""
+                   frames_per_episode: int = 64, sift: SiftOptions | None = None) -> BoWVocabulary:
+    """Load ``vocab_path`` if it exists, else fit on frames of the training digit worlds (and save it there).
+
+    sift: the descriptor settings (default ``SIFT_DEFAULT``, as ``run``). A loaded file must have been learned
+    with the same ``sift`` and ``k`` (ValueError naming the differences otherwise).
+    """
+    sift = SIFT_DEFAULT if sift is None else sift
     if vocab_path is not None and Path(vocab_path).is_file():
-        return BoWVocabulary.load(vocab_path)
+        vocab = BoWVocabulary.load(vocab_path)
+        want, got = {**sift.to_dict(), "words": int(k)}, {**vocab.sift.to_dict(), "words": vocab.size}
+        diff = [f"{key}: file {got[key]!r}, asked {want[key]!r}" for key in want if got[key] != want[key]]
+        if diff:
+            raise ValueError(f"{vocab_path}: BoW vocabulary learned with other settings ({'; '.join(diff)}); "
+                             f"delete it or point vocab_path elsewhere")
+        return vocab
     frames = []
     rng = np.random.default_rng(seed)
     for d in digit_episodes(root, train_split):
         f = read_episode(d, names=["frames"], mmap=True)["frames"]
         idx = np.sort(rng.choice(f.shape[0], min(frames_per_episode, f.shape[0]), replace=False))
         frames += [np.asarray(f[i]) for i in idx]
-    vocab = BoWVocabulary.fit(frames, k=k, seed=seed, dense_step=dense_step)
+    vocab = BoWVocabulary.fit(frames, k=k, seed=seed, sift=sift)
     if vocab_path is not None:
         vocab.save(vocab_path)
     return vocab
@@ -84,22 +98,45 @@ def bow_vocabulary(root: str | Path, train_split: str, k: int, vocab_path: str |
 def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None, split: str = "test",
         train_split: str = "train", radius_m: float = AUTHORS_RADIUS_M, recent_window: int = 80,
         label_radius_m: float = 1.0, labels: str = "match",
-        bow_words: int = 256, vocab_path: str | Path | None = None, methods: tuple[str, ...] | None = None,
+        bow_words: int = 2048, vocab_path: str | Path | None = None, methods: tuple[str, ...] | None = None,
+        bow_sift_size: int = 64, bow_keypoints: str = "dense", bow_dense_step: int = 4,
+        bow_dense_scales: tuple[float, ...] = (4.0,), bow_rootsift: bool = False, bow_color: str = "grey",
+        bow_weighting: str = "tfidf", bow_pyramid: int = 0, bow_power: float = 0.5,
+        bow_frames_per_episode: int = 64, train_root: str | Path | None = None,
         loggers: Any = None) -> dict[str, Any]:
+    """Figure 6a/6c over the digit-world episodes of ``split`` (module docstring).
+
+    BoW keys (``systems.place_describers``): the vocabulary (``bow_words`` k-means words over SIFT of
+    ``bow_frames_per_episode`` random frames of every ``train_split`` digit episode of ``train_root``, default
+    ``root``; cached in ``vocab_path``) and descriptors (``SiftOptions``): frames resized to ``bow_sift_size``,
+    ``bow_keypoints`` detect | dense | both, dense grid pitch ``bow_dense_step`` with keypoint diameters
+    ``bow_dense_scales`` (default the pitch), ``bow_rootsift``, ``bow_color`` grey | opponent; encoding
+    (``bow_histogram``): ``bow_weighting`` tfidf | tf, ``bow_pyramid`` spatial-pyramid levels, ``bow_power``
+    (1: raw frequencies, 0.5: square-rooted). The defaults were tuned on the maze5 validation episodes
+    (docs/results.md, Figure 6c): a dense 4 px grid of 4 px keypoints (24 px descriptors) on the native 64 px
+    view, 2,048 words, square-rooted tf-idf. ``bow_sift_size=128 bow_dense_step=16 bow_dense_scales=[16]
+    bow_words=256 bow_power=1`` is the original, untuned baseline.
+    """
     out_dir = Path(out_dir)
+    if labels not in ("match", "place"):
+        raise ValueError(f"labels={labels!r}: choose 'match' or 'place'")
+    want = methods or ("PU", "BoW", "pixelwise", "chance")
+    if "BoW" in want:  # settings checked before any work
+        sift = SiftOptions(int(bow_sift_size), bow_keypoints, int(bow_dense_step), tuple(bow_dense_scales),
+                           bool(bow_rootsift), bow_color)
+        check_bow_encoding(bow_weighting, bow_pyramid, bow_power)
     describers = {}
     if pu_ckpt is not None:
         describers["PU"] = place_unit(pu_ckpt)
-    want = methods or ("PU", "BoW", "pixelwise", "chance")
     if "BoW" in want:
-        describers["BoW"] = BoWDescriber(bow_vocabulary(root, train_split, bow_words, vocab_path))
+        vocab = bow_vocabulary(train_root or root, train_split, bow_words, vocab_path,
+                               frames_per_episode=bow_frames_per_episode, sift=sift)
+        describers["BoW"] = BoWDescriber(vocab, bow_weighting, bow_pyramid, bow_power)
     if "pixelwise" in want:
         describers["pixelwise"] = PixelwiseDescriber(32)
     if "chance" in want:
         describers["chance"] = ChanceDescriber(seed=0)
     describers = {k: v for k, v in describers.items() if k in want}
-    if labels not in ("match", "place"):
-        raise ValueError(f"labels={labels!r}: choose 'match' or 'place'")
     scores: dict[str, list[np.ndarray]] = {k: [] for k in describers}
     matches: dict[str, list[np.ndarray]] = {k: [] for k in describers}
     ys: dict[str, list[np.ndarray]] = {k: [] for k in describers}
@@ -113,18 +150,16 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         ep_labels.append(place)
         for name, desc in describers.items():
             sim = similarity_matrix(desc, desc.describe(frames))
-            s, m = best_matches(sim, measured, radius_m, recent_window)
+            s, m, y = score_episode(sim, pose, measured, place, radius_m, recent_window, label_radius_m, labels)
             scores[name].append(s)
             matches[name].append(m)
-            ys[name].append(frame_labels(pose, m, place, label_radius_m, labels))
+            ys[name].append(y)
     rows, pooled, pooled_y = [], {}, {}
     fig = new_figure(4.6, 4.2)
     ax = fig.add_subplot(1, 1, 1)
     for name in describers:
-        has = np.concatenate(matches[name]) >= 0  # frames the gate admits a candidate for
-        s, y = np.concatenate(scores[name])[has], np.concatenate(ys[name])[has]
+        r, s, y = pooled_metrics(scores[name], matches[name], ys[name])
         pooled[name], pooled_y[name] = s, y
-        r = {k: float(v) for k, v in loop_closure_pr(torch.from_numpy(s), torch.from_numpy(y)).items()}
         rows.append([name] + [r[c] for c in COLUMNS[1:6]] + [int(y.size), int(y.sum()), float(y.mean())])
         p, rc, _ = pr_curve(torch.from_numpy(s), torch.from_numpy(y))
         ax.plot(np.r_[0.0, rc.numpy()], np.r_[1.0, p.numpy()], color=COLORS.get(name), label=
@@ -138,6 +173,25 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
                      for (_, ep), m, p in zip(episodes, matches["PU"], ep_labels)]
         _examples(out_dir, episodes, scores["PU"], matches["PU"], pu_labels, loggers)
     return {"table": rows, "columns": COLUMNS, "scores": pooled, "labels": pooled_y}
+
+
+def score_episode(sim: np.ndarray, pose: np.ndarray, measured: np.ndarray, place: np.ndarray, radius_m: float,
+                  recent_window: int, label_radius_m: float, labels: str = "match"
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One episode's (scores, matches, labels), each (T,): the best admissible earlier frame of every query under
+    the gate on the measured positions (T, 2), labelled from the true poses (T, 3) by ``frame_labels``."""
+    s, m = best_matches(sim, measured, radius_m, recent_window)
+    return s, m, frame_labels(pose, m, place, label_radius_m, labels)
+
+
+def pooled_metrics(scores: list[np.ndarray], matches: list[np.ndarray], ys: list[np.ndarray]
+                   ) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
+    """``metrics.loop_closure_pr`` over the frames of all episodes where the gate admits a candidate; returns the
+    metrics and those frames' pooled scores and labels."""
+    has = np.concatenate(matches) >= 0
+    s, y = np.concatenate(scores)[has], np.concatenate(ys)[has]
+    r = {k: float(v) for k, v in loop_closure_pr(torch.from_numpy(s), torch.from_numpy(y)).items()}
+    return r, s, y
 
 
 def frame_labels(pose: np.ndarray, matches: np.ndarray, place: np.ndarray, radius_m: float,
