@@ -40,12 +40,13 @@ class PoseGraph:
 
     every: steps per keyframe; noise, floor_m, floor_deg: the per-step odometry noise model; loop_std (3,): std of
     a registered loop closure (m, m, rad); cauchy: scale of the robust weight (in std units); gate: chi-square
-    (3 dof) above which a loop edge is dropped; iterations: Gauss-Newton iterations per solve.
+    (3 dof) above which a loop edge is dropped; iterations: Gauss-Newton iterations per solve. register_every,
+    solve_every: the schedule ESMNCore keeps (at most one registration / one solve per that many steps).
     """
 
     def __init__(self, every: int = 32, noise: float = 0.15, floor_m: float = 0.005, floor_deg: float = 0.2,
                  loop_std=(0.2, 0.2, math.radians(4.0)), cauchy: float = 2.0, gate: float = 16.27,
-                 iterations: int = 6):
+                 iterations: int = 6, register_every: int = 5, solve_every: int = 5):
         if every < 1:
             raise ValueError(f"every={every} must be >= 1 step")
         if noise < 0 or floor_m <= 0 or floor_deg <= 0:
@@ -53,6 +54,9 @@ class PoseGraph:
         loop_std = np.asarray(loop_std, np.float64).reshape(3)
         if not (loop_std > 0).all() or cauchy <= 0 or gate <= 0 or iterations < 1:
             raise ValueError("loop_std, cauchy, gate must be > 0 and iterations >= 1")
+        if register_every < 1 or solve_every < 1:
+            raise ValueError(f"register_every={register_every} and solve_every={solve_every} must be >= 1 step")
+        self.register_every, self.solve_every = int(register_every), int(solve_every)
         self.every, self.noise = int(every), float(noise)
         self.floor = np.array([floor_m, floor_m, math.radians(floor_deg)])
         self.loop_info = 1.0 / loop_std ** 2

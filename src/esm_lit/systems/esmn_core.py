@@ -105,7 +105,6 @@ class ESMNCore:
                 raise ValueError("corrector='posegraph' redraws the memory from the BVU's observations: it needs "
                                  "state_from_memory=True and a world-frame memory (memory='world' or 'expandable')")
         self.pose_graph = pose_graph
-        self.solve_every, self.register_every = 5, 5  # steps between solves / registrations (posegraph)
         self.bvu, self.place_net, self.memory, self.detector, self.corrector = bvu, place_net, memory, detector, \
             corrector
         self.distance, self.history, self.history_every = distance, int(history), int(history_every)
@@ -241,13 +240,14 @@ class ESMNCore:
         return True
 
     def _close_loop(self, match: LoopClosureMatch | None) -> bool:
-        """``corrector: posegraph``. Every match is registered, from the dead-reckoned relative pose (independent
-        of earlier corrections, so one wrong edge cannot steer the next registrations); an accepted one becomes a
-        loop edge (at most one registration per ``register_every`` steps). With new edges, at most once per ``solve_every`` steps, the graph is solved; the memory is
-        redrawn on the solved trajectory at most once per ``correct_gap`` steps, and in between only the current
-        pose moves to its solved value. Returns whether the pose changed."""
+        """``corrector: posegraph``. A match is registered (at most one per ``pose_graph.register_every`` steps)
+        from the dead-reckoned relative pose, independent of earlier corrections, so one wrong edge cannot steer
+        the next registrations; an accepted one becomes a loop edge. With new edges, at most once per
+        ``pose_graph.solve_every`` steps, the graph is solved; the memory is redrawn on the solved trajectory at
+        most once per ``correct_gap`` steps, and in between only the current pose moves to its solved value.
+        Returns whether the pose changed."""
         t, g = self.t, self.pose_graph
-        if match is not None and (not self.registrations or t - self.registrations[-1][0] >= self.register_every):
+        if match is not None and (not self.registrations or t - self.registrations[-1][0] >= g.register_every):
             a = match.match
             res = self.registration(self.views[a].float() / 255.0, self.views[t].float() / 255.0,
                                     relative(g.odometry_pose(a), g.odometry_pose(t)))
@@ -255,7 +255,7 @@ class ESMNCore:
             if res.accepted:
                 g.add_loop(a, t, res.rel)
                 self._pending += 1
-        if not self._pending or t - self._solved < self.solve_every:
+        if not self._pending or t - self._solved < g.solve_every:
             return False
         g.optimize()
         self._pending, self._solved = 0, t
