@@ -46,7 +46,7 @@ class PoseGraph:
 
     def __init__(self, every: int = 32, noise: float = 0.15, floor_m: float = 0.005, floor_deg: float = 0.2,
                  loop_std=(0.2, 0.2, math.radians(4.0)), cauchy: float = 2.0, gate: float = 16.27,
-                 iterations: int = 6, register_every: int = 5, solve_every: int = 5):
+                 iterations: int = 6, register_every: int = 2, solve_every: int = 2):
         if every < 1:
             raise ValueError(f"every={every} must be >= 1 step")
         if noise < 0 or floor_m <= 0 or floor_deg <= 0:
