@@ -364,9 +364,18 @@ def grid_to_window_matrix(pose: ArrayLike, origin: ArrayLike, cell: float, grid_
                           window_shape: tuple[int, int]) -> torch.Tensor:
     """Inverse of ``window_to_grid_matrix``: (B, 2, 3) float64 matrices that sample the egocentric window at the
     cells of the world map (``affine_grid(theta, (B, C, H, W))``), for splatting a local map into a world map."""
-    fwd = window_to_grid_matrix(pose, origin, cell, grid_shape, window_shape)
-    full = torch.cat([fwd, fwd.new_tensor([0.0, 0.0, 1.0]).expand(fwd.shape[0], 1, 3)], dim=1)
-    return torch.linalg.inv(full)[:, :2]
+    return affine_inverse(window_to_grid_matrix(pose, origin, cell, grid_shape, window_shape))
+
+
+def affine_inverse(theta: torch.Tensor) -> torch.Tensor:
+    """(B, 2, 3) affine maps [A | t] -> their inverses [A^-1 | -A^-1 t] (closed-form 2x2 inverse in float64; a
+    Python loop, cheaper than ``torch.linalg.inv`` for the batch-1 streaming step). Returns float64."""
+    rows = []
+    for (a, b, t0), (c, d, t1) in theta.tolist():
+        det = a * d - b * c
+        ia, ib, ic, id_ = d / det, -b / det, -c / det, a / det
+        rows.append([[ia, ib, -(ia * t0 + ib * t1)], [ic, id_, -(ic * t0 + id_ * t1)]])
+    return torch.tensor(rows, dtype=torch.float64).reshape(-1, 2, 3)
 
 
 def stnbhwd_to_torch(T: ArrayLike, size: int) -> np.ndarray:

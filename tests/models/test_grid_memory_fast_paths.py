@@ -1,5 +1,5 @@
 """The world-frame memory's inference shortcuts compute what the plain form computes: the cached base grid is
-``F.affine_grid``, the closed-form inverse is ``grid_to_window_matrix``, and in-place region updates of
+``F.affine_grid``, ``grid_to_window_matrix`` (a closed-form inverse) is ``torch.linalg.inv``, and in-place region updates of
 ``WorldMemory`` equal the copy-out / copy-back form (a reference with the original read and write)."""
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 
 from esm_lit import geometry as G
-from esm_lit.models.grid_memory import WorldMemory, _affine_grid, _affine_inverse
+from esm_lit.models.grid_memory import WorldMemory, _affine_grid
 
 
 def test_cached_affine_grid_is_affine_grid_bit_for_bit():
@@ -26,13 +26,14 @@ def test_closed_form_inverse_is_grid_to_window_matrix():
     for _ in range(50):
         pose = np.array([*rng.uniform(-20, 20, 2), rng.uniform(-4, 4)])
         args = (pose, rng.uniform(-30, 30, 2), 0.24, (int(rng.integers(20, 60)),) * 2, (32, 32))
-        ref = G.grid_to_window_matrix(*args)
-        got = _affine_inverse(G.window_to_grid_matrix(*args))
+        fwd = G.window_to_grid_matrix(*args)
+        ref = torch.linalg.inv(torch.cat([fwd, fwd.new_tensor([[[0.0, 0.0, 1.0]]])], 1))[:, :2]
+        got = G.grid_to_window_matrix(*args)
         torch.testing.assert_close(got, ref, atol=1e-12, rtol=1e-12)
 
 
 class _Reference(WorldMemory):
-    """WorldMemory with the plain read / write: regions copied out and back, affine_grid, torch.linalg.inv."""
+    """WorldMemory with the plain read / write: regions copied out and back, affine_grid."""
 
     def _footprint(self, b, h, w, margin):
         fl = np.array([[h / 2, w / 2], [h / 2, -w / 2], [-h / 2, w / 2], [-h / 2, -w / 2]]) * self.cell

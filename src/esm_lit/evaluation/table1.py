@@ -162,15 +162,12 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                     map_extent=bvu_h["map_extent"], map_size=bvu_h["map_size"], store_embeddings=False,
                     pu_dim=128)
     models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings)
-    if register and "HDU+BVU+PU+GU" in models:
-        parts, h = models["HDU+BVU+PU+GU"]
-        models[REGISTERED] = ({**parts, "corrector": None}, {**h, "corrector": "register", "correct_gap": register_gap,
-                                                             "corrector_kwargs": register_kwargs})
-    if posegraph and "HDU+BVU+PU+GU" in models:
-        parts, h = models["HDU+BVU+PU+GU"]
-        models[POSE_GRAPH] = ({**parts, "corrector": None}, {**h, "corrector": "posegraph",
-                                                             "correct_gap": register_gap,
-                                                             "corrector_kwargs": posegraph_kwargs})
+    for row, on, kind, kwargs in ((REGISTERED, register, "register", register_kwargs),
+                                  (POSE_GRAPH, posegraph, "posegraph", posegraph_kwargs)):
+        if on and "HDU+BVU+PU+GU" in models:  # the pretrained parts, our correction instead of the 3D-CNN
+            parts, h = models["HDU+BVU+PU+GU"]
+            models[row] = ({**parts, "corrector": None},
+                           {**h, "corrector": kind, "correct_gap": register_gap, "corrector_kwargs": kwargs})
     if ceiling and egomotion == "measured":
         models[CEILING] = models["HDU+BVU"]
     baselines = _baselines(lstm_ckpt, cnn3d_ckpt)

@@ -284,10 +284,8 @@ class _WorldFrameMemory(GridMemory):
         change = None if read is None else values - read.detach()
         for b in range(self.batch):
             r0, r1, q0, q1 = self._footprint(b, h, w, margin=0)
-            # grid_to_window_matrix: the inverse of window_to_grid_matrix (here in closed form: a 2x3 affine)
-            fwd = G.window_to_grid_matrix(self.pose[b], self._region_origin(r0, q0), self.cell,
-                                          (r1 - r0, q1 - q0), (h, w))
-            theta = _affine_inverse(fwd, self.dtype).to(self.device)
+            theta = G.grid_to_window_matrix(self.pose[b], self._region_origin(r0, q0), self.cell,
+                                            (r1 - r0, q1 - q0), (h, w)).to(self.device, self.dtype)
             grid = _affine_grid(theta, r1 - r0, q1 - q0)
             mask = torch.grid_sampler(_ones(h, w, values), grid, _NEAREST, _ZEROS, False)
             src = values[b:b + 1] if change is None else change[b:b + 1]
@@ -330,20 +328,6 @@ def _affine_grid(theta: torch.Tensor, h: int, w: int) -> torch.Tensor:
         xy = F.affine_grid(eye, [1, 1, h, w], align_corners=False)
         base = _BASE_GRIDS[key] = torch.cat([xy, torch.ones_like(xy[..., :1])], -1).reshape(1, h * w, 3)
     return torch.bmm(base, theta.transpose(1, 2)).view(1, h, w, 2)
-
-
-def _affine_inverse(theta: torch.Tensor, dtype: torch.dtype = torch.float64) -> torch.Tensor:
-    """(B, 2, 3) float64 affine maps [A | t] -> their inverses [A^-1 | -A^-1 t] (closed-form 2x2 inverse, computed
-    in float64, returned as ``dtype``)."""
-    rows = []
-    for (a, b, t0), (c, d, t1) in theta.tolist():
-        det = a * d - b * c
-        ia, ib, ic, id_ = d / det, -b / det, -c / det, a / det
-        rows.append([[ia, ib, -(ia * t0 + ib * t1)], [ic, id_, -(ic * t0 + id_ * t1)]])
-    np_dtype = {torch.float32: np.float32, torch.float64: np.float64}.get(dtype)
-    if np_dtype is None:
-        return torch.from_numpy(np.array(rows)).to(dtype)
-    return torch.from_numpy(np.array(rows, dtype=np_dtype))  # rounded from float64 as Tensor.to would
 
 
 _ONES: dict[tuple, torch.Tensor] = {}

@@ -155,23 +155,18 @@ class PoseGraph:
             chi = np.einsum("ei,eij,ej->e", r, info, r)
             w = np.where(is_loop, 1.0 / (1.0 + chi / self.cauchy ** 2), 1.0)
             W = info * w[:, None, None]
-            ja, jb = np.empty((len(z), 3, 3)), np.empty((len(z), 3, 3))
-            for j in range(3):
+            J = np.empty((len(z), 3, 6))  # d r / d (X_a, X_b), central differences
+            for j in range(6):
                 e = np.zeros(3)
-                e[j] = h
-                ja[:, :, j] = (_residual(X[ia] + e, oa, X[ib], ob, z) - _residual(X[ia] - e, oa, X[ib], ob, z)) / (2 * h)
-                jb[:, :, j] = (_residual(X[ia], oa, X[ib] + e, ob, z) - _residual(X[ia], oa, X[ib] - e, ob, z)) / (2 * h)
+                e[j % 3] = h
+                xa, xb = (X[ia] + e, X[ib]) if j < 3 else (X[ia], X[ib] + e)
+                xa2, xb2 = (X[ia] - e, X[ib]) if j < 3 else (X[ia], X[ib] - e)
+                J[:, :, j] = (_residual(xa, oa, xb, ob, z) - _residual(xa2, oa, xb2, ob, z)) / (2 * h)
+            idx = np.concatenate([3 * ia[:, None] + np.arange(3), 3 * ib[:, None] + np.arange(3)], 1)  # (E,6)
             H = np.zeros((3 * K, 3 * K))
             g = np.zeros(3 * K)
-            for (i, J), (k, L) in (((ia, ja), (ia, ja)), ((ia, ja), (ib, jb)), ((ib, jb), (ia, ja)), ((ib, jb), (ib, jb))):
-                blocks = np.einsum("eji,ejk,ekl->eil", J, W, L)
-                for p in range(3):
-                    for q in range(3):
-                        np.add.at(H, (3 * i + p, 3 * k + q), blocks[:, p, q])
-            for i, J in ((ia, ja), (ib, jb)):
-                gi = np.einsum("eji,ejk,ek->ei", J, W, r)
-                for p in range(3):
-                    np.add.at(g, 3 * i + p, gi[:, p])
+            np.add.at(H, (idx[:, :, None], idx[:, None, :]), np.einsum("eji,ejk,ekl->eil", J, W, J))
+            np.add.at(g, idx, np.einsum("eji,ejk,ek->ei", J, W, r))
             # X_0 held: solve for the others (H is symmetric positive definite once X_0 is fixed)
             Hf = torch.from_numpy(H[3:, 3:] + 1e-9 * np.eye(3 * K - 3))
             dx = -torch.cholesky_solve(torch.from_numpy(g[3:])[:, None], torch.linalg.cholesky(Hf))[:, 0].numpy()

@@ -176,7 +176,7 @@ class ESMNCore:
             if self.pose_graph is not None and self.t == 0:
                 self.pose_graph.reset(self.pose)
             elif self.pose_graph is not None:
-                self.pose_graph.add_step(d[0].double().cpu().numpy())
+                self.pose_graph.add_step(dn[0])
         if self.state_from_memory:
             n, k = self.bvu.map_size, self.bvu.state_channels
             prev = self.memory.read_local(n, n, 0, k)
@@ -225,9 +225,7 @@ class ESMNCore:
         """Register the current view with the recalled one; when accepted, move the agent (memory pose, HDU pose,
         the BVU's own state) to the refined pose. Returns whether it moved."""
         t, a = self.t, match.match
-        res = self.registration(self.views[a].float() / 255.0, self.views[t].float() / 255.0,
-                                relative(self.poses[a], self.poses[t]))
-        self.registrations.append((t, a, res))
+        res = self._register_views(a, relative(self.poses[a], self.poses[t]))
         if not res.accepted:
             return False
         c = self.registration.correction(self.pose, self.poses[a], res)  # in the current agent frame
@@ -239,6 +237,14 @@ class ESMNCore:
         self.corrections.append(t)
         return True
 
+    def _register_views(self, a: int, rel) -> Registration:
+        """Register step a's per-frame map with the current step's, from the relative pose ``rel`` (3,) of now in
+        the frame of a; the result is kept in ``registrations``."""
+        t = self.t
+        res = self.registration(self.views[a].float() / 255.0, self.views[t].float() / 255.0, rel)
+        self.registrations.append((t, a, res))
+        return res
+
     def _close_loop(self, match: LoopClosureMatch | None) -> bool:
         """``corrector: posegraph``. A match is registered (at most one per ``pose_graph.register_every`` steps)
         from the dead-reckoned relative pose, independent of earlier corrections, so one wrong edge cannot steer
@@ -249,9 +255,7 @@ class ESMNCore:
         t, g = self.t, self.pose_graph
         if match is not None and (not self.registrations or t - self.registrations[-1][0] >= g.register_every):
             a = match.match
-            res = self.registration(self.views[a].float() / 255.0, self.views[t].float() / 255.0,
-                                    relative(g.odometry_pose(a), g.odometry_pose(t)))
-            self.registrations.append((t, a, res))
+            res = self._register_views(a, relative(g.odometry_pose(a), g.odometry_pose(t)))
             if res.accepted:
                 g.add_loop(a, t, res.rel)
                 self._pending += 1
@@ -265,9 +269,13 @@ class ESMNCore:
             self.corrections.append(t)
         else:
             self.memory.move(torch.as_tensor(relative(self.pose, poses[-1]), dtype=torch.float32).reshape(1, 3))
-            self.pose = poses[-1].copy()
-            self.poses = [p.copy() for p in poses]
+            self._adopt(poses)
         return True
+
+    def _adopt(self, poses: np.ndarray) -> None:
+        """Take the solved trajectory ``poses`` (S,3) as the HDU's: the current pose and every step's."""
+        self.pose = np.asarray(poses[-1], np.float64).copy()
+        self.poses = [p.copy() for p in poses]
 
     def _redraw(self, poses: np.ndarray) -> None:
         """Rebuild the memory from every step's observation at ``poses`` (S,3), the pose graph's estimates of
@@ -284,8 +292,7 @@ class ESMNCore:
             self.memory.write_local(self.state, read=prev)
             if emb is not None:
                 self.memory.write_embedding(emb)
-        self.pose = np.asarray(poses[-1], np.float64).copy()
-        self.poses = [p.copy() for p in poses]
+        self._adopt(poses)
 
     def _correct_window(self) -> torch.Tensor:
         """(1,G,G) the central window of the map channel the corrector works on (G = correct_size or H)."""
