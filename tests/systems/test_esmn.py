@@ -147,3 +147,27 @@ def test_view_registration_runs_in_the_module_and_the_stream_alike(tmp_path):
     np.testing.assert_allclose(outs[-1]["pose"], sys.core.pose, atol=1e-6)
     with pytest.raises(ValueError, match="corrector_kwargs for corrector='register'"):
         ESMNSystem(**SMALL, corrector="register", corrector_kwargs={"fraction": 2.0})
+
+
+def test_sequence_loop_closure_in_the_module_and_the_stream_equals_the_offline_scores(tmp_path):
+    from esm_lit.systems.loop_closure import best_matches
+    from esm_lit.systems.sequence_matching import SequenceSpec, progress, sequence_similarity
+
+    torch.manual_seed(0)
+    frames, sample = _episode(T=20, seed=4)
+    seq = dict(sequence_length=4, sequence_step_m=0.05, sequence_turn_m=0.5)
+    sys = ESMNSystem(**{**SMALL, "memory": "egocentric"}, **seq)
+    ref, outs = _module_and_stream(tmp_path, sys, frames, sample)
+    det = sys.core.detector
+    assert det.sequence == SequenceSpec(4, 0.05, 0.5)
+    desc = det.descriptors
+    sim = torch.stack([det.similarity(desc[b], desc) for b in range(len(desc))], 1).numpy()
+    p = progress(sample["delta_measured"].double().numpy(), 0.5)
+    _, m = best_matches(sequence_similarity(sim, p, SequenceSpec(4, 0.05, 0.5)), det.positions.numpy(),
+                        SMALL["radius_m"], SMALL["recent_window"])
+    want = [(t, int(a)) for t, a in enumerate(m) if a >= 0]
+    assert want and [(x.step, x.match) for x in ref["matches"]] == want  # alpha = 0: every admissible step
+    got = [(o["loop_closure"].step, o["loop_closure"].match) for o in outs if o["loop_closure"] is not None]
+    assert got == want
+    with pytest.raises(ValueError, match="sequence_length"):
+        ESMNSystem(**SMALL, sequence_length=0)

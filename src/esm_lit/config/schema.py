@@ -154,6 +154,9 @@ class ESMNConfig(_OptimConfig):
     radius_m: float = 3.1622776601683795  # loop-closure closeness mask radius (authors: sqrt(10) m)
     recent_window: int = 80               # recent-visit exclusion window, steps
     alpha: float = 0.9                    # loop-closure threshold
+    sequence_length: int = 1              # views compared per loop-closure query (1: one view, the paper)
+    sequence_step_m: float = 0.15         # progress between two views of a sequence, metres
+    sequence_turn_m: float = 1.0          # progress per radian turned, metres
     corrector: str = "none"              # none | 3dcnn (paper) | register (ViewRegistration) | posegraph (PoseGraph)
     corrector_kwargs: dict[str, Any] = field(default_factory=dict)
     history: int = 4

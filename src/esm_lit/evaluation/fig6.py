@@ -14,10 +14,15 @@ scored (elsewhere every method scores 0: the gate, not the describer, decides). 
   (``metrics.loop_closure_labels``). With it a max over many random candidates still ranks revisits high (more
   candidates there), so chance stays far above its positive rate.
 
+**Sequence matching** (``systems.sequence_matching``, on by default: ``sequence_length`` 20 views ``sequence_step_m``
+0.15 m apart, a radian turned counting ``sequence_turn_m`` 1 m): every method is scored a second time on the mean
+similarity of the views at the same measured progress before the two steps, rows "<method> + sequence";
+``sequence_length=1`` leaves the paper's single-view rows only.
+
 Labelling with the gate's own 3.16 m radius made almost every frame of a corridor maze a "revisit" and let the
 closeness gate alone decide (chance AP ~1). Scores of all episodes are pooled for ``metrics.loop_closure_pr``.
 
-Writes ``fig6c_pr.png``, ``fig6_table.csv/.md`` (AP, precision at 100 % recall, recall at 100 % precision, ROC-AUC,
+Writes ``fig6c_pr.png`` (single views; with sequences a second panel), ``fig6_table.csv/.md`` (AP, precision at 100 % recall, recall at 100 % precision, ROC-AUC,
 the authors' PR-AUC), ``fig6a_examples.png`` (anchor and recalled views of the best PU matches, their positions on
 the GT map). Returns {"table": rows, "scores": {method: (N,)}, "labels": {method: (N,)}} over the scored frames.
 """
@@ -38,12 +43,14 @@ from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M, best_matches
 from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
                                               PlaceUnitDescriber, SiftOptions, check_bow_encoding,
                                               similarity_matrix)
+from esm_lit.systems.sequence_matching import SequenceSpec, progress, sequence_similarity
 
-COLUMNS = ["method", "average_precision", "precision_at_full_recall", "recall_at_full_precision", "roc_auc",
+COLUMNS = ["method", "matching", "average_precision", "precision_at_full_recall", "recall_at_full_precision", "roc_auc",
            "authors_pr_auc", "n_frames", "n_positive", "positive_rate"]
 #: ``run``'s default BoW descriptors (its bow_* keys)
 SIFT_DEFAULT = SiftOptions(sift_size=64, keypoints="dense", dense_step=4, dense_scales=(4.0,))
 COLORS = {"PU": "red", "BoW": "blue", "pixelwise": "black", "chance": "magenta"}
+SEQUENCE = " + sequence"  # the suffix of a method's sequence-matching row
 
 
 def digit_episodes(root: str | Path, split: str) -> list[Path]:
@@ -103,6 +110,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         bow_dense_scales: tuple[float, ...] = (4.0,), bow_rootsift: bool = False, bow_color: str = "grey",
         bow_weighting: str = "tfidf", bow_pyramid: int = 0, bow_power: float = 0.5,
         bow_frames_per_episode: int = 64, train_root: str | Path | None = None,
+        sequence_length: int = 20, sequence_step_m: float = 0.15, sequence_turn_m: float = 1.0,
         loggers: Any = None) -> dict[str, Any]:
     """Figure 6a/6c over the digit-world episodes of ``split`` (module docstring).
 
@@ -116,10 +124,18 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     (docs/results.md, Figure 6c): a dense 4 px grid of 4 px keypoints (24 px descriptors) on the native 64 px
     view, 2,048 words, square-rooted tf-idf. ``bow_sift_size=128 bow_dense_step=16 bow_dense_scales=[16]
     bow_words=256 bow_power=1`` is the original, untuned baseline.
+
+    Sequence keys (``systems.sequence_matching.SequenceSpec``, tuned on the same validation episodes):
+    ``sequence_length`` views, ``sequence_step_m`` metres of progress apart, ``sequence_turn_m`` metres per
+    radian turned; ``sequence_length=1``: single views only (the paper's comparison).
     """
     out_dir = Path(out_dir)
     if labels not in ("match", "place"):
         raise ValueError(f"labels={labels!r}: choose 'match' or 'place'")
+    try:
+        seq = SequenceSpec(int(sequence_length), float(sequence_step_m), float(sequence_turn_m))
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"sequence_length / sequence_step_m / sequence_turn_m: {e}") from None
     want = methods or ("PU", "BoW", "pixelwise", "chance")
     if "BoW" in want:  # settings checked before any work
         sift = SiftOptions(int(bow_sift_size), bow_keypoints, int(bow_dense_step), tuple(bow_dense_scales),
@@ -137,35 +153,44 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     if "chance" in want:
         describers["chance"] = ChanceDescriber(seed=0)
     describers = {k: v for k, v in describers.items() if k in want}
-    scores: dict[str, list[np.ndarray]] = {k: [] for k in describers}
-    matches: dict[str, list[np.ndarray]] = {k: [] for k in describers}
-    ys: dict[str, list[np.ndarray]] = {k: [] for k in describers}
+    keys = [k + tag for tag in ([""] + [SEQUENCE] * seq.enabled) for k in describers]
+    scores: dict[str, list[np.ndarray]] = {k: [] for k in keys}
+    matches: dict[str, list[np.ndarray]] = {k: [] for k in keys}
+    ys: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     episodes, ep_labels = [], []
     for d in digit_episodes(root, split):
-        ep = read_episode(d, names=["frames", "pose", "pose_measured", "global_free"], mmap=True)
-        frames, pose = np.asarray(ep["frames"]), np.asarray(ep["pose"])
+        ep = read_episode(d, names=["frames", "pose", "pose_measured", "delta_measured", "global_free"], mmap=True)
+        frames, pose = np.asarray(ep["frames"]), np.array(ep["pose"])  # a copy: torch needs writable memory
         measured = np.asarray(ep["pose_measured"])[:, :2]
+        prog = progress(np.asarray(ep["delta_measured"]), seq.turn_m)
         place = loop_closure_labels(torch.from_numpy(pose), recent_window, label_radius_m).numpy()
         episodes.append((d, ep))
         ep_labels.append(place)
         for name, desc in describers.items():
             sim = similarity_matrix(desc, desc.describe(frames))
-            s, m, y = score_episode(sim, pose, measured, place, radius_m, recent_window, label_radius_m, labels)
-            scores[name].append(s)
-            matches[name].append(m)
-            ys[name].append(y)
+            for key in ([name] + [name + SEQUENCE] * seq.enabled):
+                s, m, y = score_episode(sequence_similarity(sim, prog, seq) if key != name else sim, pose,
+                                        measured, place, radius_m, recent_window, label_radius_m, labels)
+                scores[key].append(s)
+                matches[key].append(m)
+                ys[key].append(y)
     rows, pooled, pooled_y = [], {}, {}
-    fig = new_figure(4.6, 4.2)
-    ax = fig.add_subplot(1, 1, 1)
-    for name in describers:
-        r, s, y = pooled_metrics(scores[name], matches[name], ys[name])
-        pooled[name], pooled_y[name] = s, y
-        rows.append([name] + [r[c] for c in COLUMNS[1:6]] + [int(y.size), int(y.sum()), float(y.mean())])
+    fig = new_figure(4.6 * (1 + seq.enabled), 4.2)
+    axes = [fig.add_subplot(1, 1 + seq.enabled, i + 1) for i in range(1 + seq.enabled)]
+    seq_name = f"sequence {seq.length} x {seq.step_m:g} m"
+    for key in keys:
+        r, s, y = pooled_metrics(scores[key], matches[key], ys[key])
+        pooled[key], pooled_y[key] = s, y
+        on_seq = key.endswith(SEQUENCE)
+        rows.append([key, seq_name if on_seq else "view"] + [r[c] for c in COLUMNS[2:7]]
+                    + [int(y.size), int(y.sum()), float(y.mean())])
         p, rc, _ = pr_curve(torch.from_numpy(s), torch.from_numpy(y))
-        ax.plot(np.r_[0.0, rc.numpy()], np.r_[1.0, p.numpy()], color=COLORS.get(name), label=
-                f"{name} (AP {r['average_precision']:.3f})")
-    ax.set_xlabel("recall"), ax.set_ylabel("precision"), ax.set_xlim(0, 1), ax.set_ylim(0, 1.02)
-    ax.set_title("(c) loop closure, noisy egomotion"), ax.legend(loc="lower left", fontsize=8)
+        name = key.removesuffix(SEQUENCE)
+        axes[int(on_seq)].plot(np.r_[0.0, rc.numpy()], np.r_[1.0, p.numpy()], color=COLORS.get(name),
+                               label=f"{name} (AP {r['average_precision']:.3f})")
+    for ax, title in zip(axes, ["(c) loop closure, single views", f"(c') {seq_name} (progress-aligned)"]):
+        ax.set_xlabel("recall"), ax.set_ylabel("precision"), ax.set_xlim(0, 1), ax.set_ylim(0, 1.02)
+        ax.set_title(title, fontsize=9), ax.legend(loc="lower left", fontsize=8)
     save_figure(fig, out_dir, "fig6c_pr", loggers)
     write_table(out_dir, "fig6_table", COLUMNS, rows, loggers, title="Figure 6c: loop-closure detection")
     if "PU" in describers:

@@ -143,7 +143,8 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         corrector_ckpt: str | Path | None = None, lstm_ckpt: str | Path | None = None,
         cnn3d_ckpt: str | Path | None = None, esmn_ckpt: str | Path | None = None, t_values: tuple[int, ...] = (448, 1580), split: str = "test",
         memory: str = "world", memory_size: int = 200, alpha: float = 0.9, radius_m: float = float(np.sqrt(10)),
-        recent_window: int = 80, history: int = 4, history_every: int = 16, correct_size: int | None = 64,
+        recent_window: int = 80, sequence_length: int = 1, sequence_step_m: float = 0.15,
+        sequence_turn_m: float = 1.0, history: int = 4, history_every: int = 16, correct_size: int | None = 64,
         correct_gap: int = 80, state_from_memory: bool = True, egomotion: str = "measured", gt: str = "seen",
         ceiling: bool = True, register: bool = True, register_gap: int = 20, register_kwargs: dict | None = None,
         posegraph: bool = True, posegraph_kwargs: dict | None = None, max_episodes: int | None = None,
@@ -157,7 +158,8 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
     dm = LongEpisodeDataModule(root=str(root), split=split, image_size=int(bvu_h["image_size"]))
     dm.setup("test")
     settings = dict(memory=memory, memory_size=memory_size, alpha=alpha, radius_m=radius_m,
-                    recent_window=recent_window, history=history, history_every=history_every,
+                    recent_window=recent_window, sequence_length=sequence_length, sequence_step_m=sequence_step_m,
+                    sequence_turn_m=sequence_turn_m, history=history, history_every=history_every,
                     correct_size=correct_size, correct_gap=correct_gap, state_from_memory=state_from_memory,
                     map_extent=bvu_h["map_extent"], map_size=bvu_h["map_size"], store_embeddings=False,
                     pu_dim=128)

@@ -40,7 +40,9 @@ class ESMNSystem(L.LightningModule):
     correct_size: the memory window (cells) the corrector sees (None = all of it); correct_gap: minimum steps between
     two corrections; state_from_memory: the BVU reads its previous state from the GU memory (paper) or keeps its
     own; freeze_*: keep that part's weights (and BatchNorm statistics) fixed; egomotion: "measured" (HDU with noise)
-    or "true".
+    or "true"; sequence_length / sequence_step_m / sequence_turn_m: loop-closure queries compare sequences of views
+    aligned by measured progress (``sequence_matching.SequenceSpec``; length 1, the default, is the paper's single
+    view).
     """
 
     def __init__(self, mapper: str = "small", merge: str = "tanh", lam: float = 0.5, image_size: int = 64,
@@ -49,7 +51,8 @@ class ESMNSystem(L.LightningModule):
                  place_net: str = "small", pu_dim: int = 128, pu_kwargs: dict | None = None, distance: str = "mse",
                  memory: str = "world", memory_size: int = 500, store_embeddings: bool = True,
                  loop_closure: bool = True, radius_m: float = float(np.sqrt(10.0)), recent_window: int = 80,
-                 alpha: float = 0.9, corrector: str = "none", corrector_kwargs: dict | None = None,
+                 alpha: float = 0.9, sequence_length: int = 1, sequence_step_m: float = 0.15,
+                 sequence_turn_m: float = 1.0, corrector: str = "none", corrector_kwargs: dict | None = None,
                  history: int = 4, history_every: int = 16, correct_size: int | None = 64, correct_gap: int = 80,
                  state_from_memory: bool = True, bvu_ckpt: str | None = None, bvu_prefix: str = "bvu.", pu_ckpt: str | None = None,
                  pu_prefix: str = "net.", corrector_ckpt: str | None = None, corrector_prefix: str = "corrector.",

@@ -46,6 +46,7 @@ from esm_lit.models.pose_graph import PoseGraph
 from esm_lit.models.view_registration import Registration, ViewRegistration
 from esm_lit.models.pu import pair_distance
 from esm_lit.systems.loop_closure import LoopClosureDetector, LoopClosureMatch
+from esm_lit.systems.sequence_matching import SequenceSpec
 
 MEMORIES = {"egocentric": EgocentricMemory, "world": WorldMemory, "expandable": ExpandableMemory}
 
@@ -191,7 +192,7 @@ class ESMNCore:
             if self.store_embeddings:
                 self.memory.write_embedding(emb.detach())
             if self.detector is not None:
-                match = self.detector.step(emb[0].detach(), self.pose[:2])
+                match = self.detector.step(emb[0].detach(), self.pose[:2], dn[0])
         if self.pose_graph is not None:
             self.observed.append((value.detach(), None if conf is None else conf.detach(),
                                   emb.detach() if emb is not None and self.store_embeddings else None))
@@ -318,6 +319,7 @@ ESMN_DEFAULTS: dict[str, Any] = dict(
     place_net="small", pu_dim=128, pu_kwargs=None, distance="mse",
     memory="world", memory_size=500, store_embeddings=True,
     loop_closure=True, radius_m=float(np.sqrt(10.0)), recent_window=80, alpha=0.9,
+    sequence_length=1, sequence_step_m=0.15, sequence_turn_m=1.0,
     corrector="none", corrector_kwargs=None, history=4, history_every=16, correct_size=64, correct_gap=80,
     state_from_memory=True,
 )
@@ -391,8 +393,12 @@ def build_core(parts: dict[str, nn.Module | None], h: dict[str, Any], device=Non
                        h["store_embeddings"] and parts["place_net"] is not None, device=device, map_channels=k)
     det = None
     if h["loop_closure"] and parts["place_net"] is not None:
+        try:
+            seq = SequenceSpec(int(h["sequence_length"]), float(h["sequence_step_m"]), float(h["sequence_turn_m"]))
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"sequence_length / sequence_step_m / sequence_turn_m: {e}") from None
         det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=h["radius_m"], recent_window=h["recent_window"],
-                                  alpha=h["alpha"])
+                                  alpha=h["alpha"], sequence=seq)
     registration = graph = None
     if h["corrector"] == "register":
         try:

@@ -10,7 +10,9 @@ both masks of the paper (Sec. IV-B):
 * **recency**: ``a`` is at least ``recent_window`` steps older than ``b`` (the authors exclude the last 80 frames).
 
 ``score(b) = max over admissible a of similarity(a, b)`` (0 when nothing is admissible); a loop closure is reported
-when ``score >= alpha``. Similarities come from a describer (``place_describers.py``) and lie in [0, 1].
+when ``score >= alpha``. Similarities come from a describer (``place_describers.py``) and lie in [0, 1]. With a
+``SequenceSpec`` (``sequence_matching.py``) the similarity of a pair is the mean over the views taken at the same
+progress before each (the steps' measured egomotion is then needed).
 """
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ import numpy as np
 import torch
 
 from esm_lit.metrics.loop_closure_scores import admissible_pairs
+from esm_lit.systems.sequence_matching import SequenceSpec, offset_frames, progress_increment
 
 #: the authors' gates (authors_code.md 5.3): sqrt(10) m and 80 frames
 AUTHORS_RADIUS_M: float = float(np.sqrt(10.0))
@@ -65,7 +68,7 @@ def best_matches(similarity: np.ndarray | torch.Tensor, positions: np.ndarray | 
     """
     s = torch.as_tensor(np.asarray(similarity, dtype=np.float64)) if not isinstance(similarity, torch.Tensor) \
         else similarity.double().cpu()
-    p = torch.as_tensor(np.asarray(positions, dtype=np.float64)) if not isinstance(positions, torch.Tensor) \
+    p = torch.as_tensor(np.array(positions, dtype=np.float64)) if not isinstance(positions, torch.Tensor) \
         else positions.double().cpu()
     T = s.shape[0]
     if s.shape != (T, T) or p.shape != (T, 2):
@@ -83,12 +86,14 @@ class LoopClosureDetector:
 
     similarity: ``(query (D,), memory (M, D)) -> (M,)`` in [0, 1] (a describer's ``similarity``).
     radius_m: closeness gate on the measured positions (None: no spatial gate); recent_window: steps excluded
-    before the current one; alpha: score threshold for reporting a match. Descriptors are kept in a growing
-    buffer (amortised doubling), so a step costs O(admissible steps).
+    before the current one; alpha: score threshold for reporting a match; sequence: compare sequences of views
+    (``sequence_matching.SequenceSpec``; None or length 1: the single view, the paper). Descriptors are kept in a
+    growing buffer (amortised doubling), so a step costs O(admissible steps x sequence length).
     """
 
     def __init__(self, similarity: Similarity, radius_m: float | None = AUTHORS_RADIUS_M,
-                 recent_window: int = AUTHORS_RECENT_WINDOW, alpha: float = 0.9) -> None:
+                 recent_window: int = AUTHORS_RECENT_WINDOW, alpha: float = 0.9,
+                 sequence: SequenceSpec | None = None) -> None:
         if recent_window < 1:
             raise ValueError(f"recent_window must be >= 1 (a step never matches itself), got {recent_window}")
         if radius_m is not None and radius_m <= 0:
@@ -97,6 +102,7 @@ class LoopClosureDetector:
         self.radius_m = radius_m
         self.recent_window = int(recent_window)
         self.alpha = float(alpha)
+        self.sequence = sequence if sequence is not None and sequence.enabled else None
         self.reset()
 
     def reset(self) -> None:
@@ -104,6 +110,7 @@ class LoopClosureDetector:
         self._desc: torch.Tensor | None = None
         self._pos_np = np.zeros((0, 2), dtype=np.float64)  # positions; ``_pos`` is a torch view of the same memory
         self._pos = torch.from_numpy(self._pos_np)
+        self._prog = np.zeros(0, dtype=np.float64)  # cumulative progress (metres) with a sequence
         self._n = 0
 
     def __len__(self) -> int:
@@ -125,8 +132,23 @@ class LoopClosureDetector:
             position = position.detach().cpu().numpy()
         return np.asarray(position, dtype=np.float64).reshape(-1)[:2]
 
-    def add(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor) -> None:
-        """Store the descriptor (D,) and position (2,) of the next step (buffers grow by doubling)."""
+    def _next_progress(self, motion: np.ndarray | torch.Tensor | None) -> float:
+        """Cumulative progress of the next step from its measured egomotion (3,) (needed with a sequence)."""
+        if self.sequence is None:
+            return 0.0
+        if motion is None:
+            raise ValueError("a sequence LoopClosureDetector needs each step's measured egomotion (motion=(dx, dy, "
+                             "dtheta))")
+        if isinstance(motion, torch.Tensor):
+            motion = motion.detach().cpu().numpy()
+        inc = float(progress_increment(np.asarray(motion, dtype=np.float64).reshape(-1)[:3], self.sequence.turn_m))
+        return (float(self._prog[self._n - 1]) if self._n else 0.0) + inc
+
+    def add(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor,
+            motion: np.ndarray | torch.Tensor | None = None) -> None:
+        """Store the descriptor (D,), position (2,) (and, with a sequence, the progress of the measured egomotion
+        ``motion`` (3,)) of the next step; buffers grow by doubling."""
+        prog = self._next_progress(motion)
         d = descriptor.detach().reshape(-1)
         if self._desc is None:
             self._desc = torch.empty(64, d.numel(), dtype=d.dtype, device=d.device)
@@ -138,15 +160,20 @@ class LoopClosureDetector:
             self._desc = torch.cat([self._desc, torch.empty_like(self._desc)])
             self._pos_np = np.concatenate([self._pos_np, np.empty_like(self._pos_np)])
             self._pos = torch.from_numpy(self._pos_np)
+        if self._n == self._prog.shape[0]:
+            self._prog = np.concatenate([self._prog, np.empty(max(64, self._prog.shape[0]))])
         self._desc[self._n] = d
         self._pos_np[self._n] = self._xy(position)
+        self._prog[self._n] = prog
         self._n += 1
 
-    def query(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor) -> tuple[float, int]:
+    def query(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor,
+              motion: np.ndarray | torch.Tensor | None = None) -> tuple[float, int]:
         """Best admissible earlier step for the *next* step (index ``len(self)``): (score, match or -1).
 
         The masks of ``admissible_mask``, evaluated on the stored prefix the recency gate leaves (steps
-        ``0 .. t - recent_window``) in numpy; the similarity is computed for the admissible steps only."""
+        ``0 .. t - recent_window``) in numpy; the similarity is computed for the admissible steps only (with a
+        sequence, ``motion`` is the next step's measured egomotion (3,))."""
         t = self._n
         m = min(t, t - self.recent_window + 1)
         if m <= 0:
@@ -159,15 +186,35 @@ class LoopClosureDetector:
             if idx.size == 0:
                 return 0.0, -1
             stored = self._desc.index_select(0, torch.from_numpy(idx).to(self._desc.device))
-        sims = self.similarity(descriptor.detach().reshape(-1), stored)  # only the admissible rows, as before
+        if self.sequence is None:
+            sims = self.similarity(descriptor.detach().reshape(-1), stored)  # only the admissible rows
+        else:
+            sims = self._sequence_similarity(descriptor, np.arange(m) if idx is None else idx,
+                                             self._next_progress(motion))
         best = int(torch.argmax(sims))
         return max(float(sims[best]), 0.0), best if idx is None else int(idx[best])
 
-    def step(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor) -> LoopClosureMatch | None:
-        """Query, then store the current step. Returns the match when ``score >= alpha``, else None."""
-        score, match = self.query(descriptor, position)
+    def _sequence_similarity(self, descriptor: torch.Tensor, memory: np.ndarray, prog: float) -> torch.Tensor:
+        """(M,) mean similarity over the sequence offsets between the next step and the memory steps (M,)."""
         t = self._n
-        self.add(descriptor, position)
+        p = np.append(self._prog[:t], prog)
+        q = offset_frames(p, np.array([t]), self.sequence)[:, 0]
+        a = offset_frames(p, memory, self.sequence)
+        cur = descriptor.detach().reshape(-1)
+        total = None
+        for j in range(self.sequence.length):
+            dq = cur if q[j] == t else self._desc[int(q[j])]
+            s = self.similarity(dq, self._desc.index_select(0, torch.from_numpy(a[j]).to(self._desc.device)))
+            s = s.detach().double().cpu()  # summed in float64, in offset order, as ``sequence_similarity``
+            total = s if total is None else total + s
+        return total / self.sequence.length
+
+    def step(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor,
+             motion: np.ndarray | torch.Tensor | None = None) -> LoopClosureMatch | None:
+        """Query, then store the current step. Returns the match when ``score >= alpha``, else None."""
+        score, match = self.query(descriptor, position, motion)
+        t = self._n
+        self.add(descriptor, position, motion)
         if match >= 0 and score >= self.alpha:
             return LoopClosureMatch(step=t, match=match, score=score)
         return None
