@@ -42,3 +42,14 @@ def test_fit_resume_and_evaluate(run_dataset, tmp_path):
 
 def test_ckpt_path_last_without_checkpoint_fails(run_dataset, tmp_path, capsys):
     assert _fit(run_dataset, tmp_path, "run_name=none", "ckpt_path=last") != 0
+
+
+def test_fit_without_a_logger_runs_with_the_default_callbacks(run_dataset, tmp_path):
+    """``logger=none`` keeps every default callback but the LearningRateMonitor (which refuses to run unlogged)."""
+    logs = tmp_path / "logs"
+    ov = [("logger=none" if o == "logger=csv" else o) for o in tiny_overrides(run_dataset, logs, "run_name=n")]
+    assert "logger=none" in ov
+    assert main(["fit", *ov, "trainer.max_epochs=1"]) == 0
+    folder = logs / "default" / "n"
+    assert json.loads((folder / "result.json").read_text())["status"] == "ok"
+    assert (folder / "checkpoints" / "last.ckpt").is_file() and not (folder / "csv").exists()

@@ -74,5 +74,11 @@ def loggers_from(cfg: DictConfig, folder: Path) -> list[Any]:
 
 
 def trainer_from(cfg: DictConfig, callbacks: list, loggers: list) -> L.Trainer:
+    """The Trainer of ``cfg.trainer``. Without loggers (``logger=none``) a LearningRateMonitor, which only writes to
+    loggers and refuses to run without one, is left out."""
+    from lightning.pytorch.callbacks import LearningRateMonitor
+
     check_kwargs(cfg.trainer, "trainer")
+    if not loggers:
+        callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
     return instantiate(cfg.trainer, callbacks=callbacks, logger=loggers if loggers else False, _convert_="all")
