@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from esm_lit.cli import main as cli
+from esm_lit.episodes import read_episode
 
 
 @pytest.fixture(scope="module")
@@ -51,6 +52,11 @@ def test_fig5_fig6_table1(dataset, tmp_path):
     assert (tmp_path / "f6" / "vocab.npz").is_file() and (tmp_path / "f6" / "fig6c_pr.png").is_file()
     rows = list(csv.DictReader(open(tmp_path / "f6" / "fig6_table.csv")))
     assert all(0.0 <= float(r["average_precision"]) <= 1.0 for r in rows)
+    auth = fig6.run(dataset, tmp_path / "f6a", pu_ckpt=pu, recent_window=40, bow_words=32, sequence_length=1,
+                    vocab_path=tmp_path / "f6" / "vocab.npz", protocol="authors")
+    n_all = sum(len(read_episode(d, names=["pose"])["pose"]) for d in fig6.digit_episodes(dataset, "test"))
+    assert [r[0] for r in auth["table"]] == methods and {r[-3] for r in auth["table"]} == {n_all}  # every frame
+    assert len({r[-2] for r in auth["table"]}) == 1  # method-independent labels
     from esm_lit.systems.global_baselines import CNN3DDirectSystem, LSTMDirectSystem
 
     lstm = _ckpt(LSTMDirectSystem(mapper="small", hidden=32, out_size=16, global_extent=15.36), tmp_path / "l.ckpt")

@@ -19,6 +19,13 @@ scored (elsewhere every method scores 0: the gate, not the describer, decides). 
 similarity of the views at the same measured progress before the two steps, rows "<method> + sequence";
 ``sequence_length=1`` leaves the paper's single-view rows only.
 
+``protocol="authors"`` scores as the authors did (authors_code.md 5.3, ``metrics.loop_closure_scores``): the
+matrix of each episode min-max scaled as a whole (the PU's embedding distances, pixel-wise distances, BoW
+similarities), the closeness gate on the *true* positions for PU, BoW and chance and no closeness gate for
+pixel-wise, every frame scored (0 where nothing is admissible), method-independent revisit labels (the authors
+hand-set theirs; here ``"place"`` labels within ``label_radius_m``). It puts numbers beside the paper's, but on
+routes that revisit as much as ours the true-position gate decides most of the ranking (docs/results.md).
+
 Labelling with the gate's own 3.16 m radius made almost every frame of a corridor maze a "revisit" and let the
 closeness gate alone decide (chance AP ~1). Scores of all episodes are pooled for ``metrics.loop_closure_pr``.
 
@@ -38,7 +45,8 @@ from esm_lit.episodes import episode_dirs, read_episode
 from esm_lit.evaluation._io import new_figure, save_figure, write_table
 from esm_lit.geometry import world_to_grid
 from esm_lit.metrics.loop_closure_pr import loop_closure_pr, pr_curve
-from esm_lit.metrics.loop_closure_scores import loop_closure_labels
+from esm_lit.metrics.loop_closure_scores import authors_similarity, loop_closure_labels, loop_closure_scores
+from esm_lit.models.pu import embedding_distance
 from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M, best_matches
 from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
                                               PlaceUnitDescriber, SiftOptions, check_bow_encoding,
@@ -46,7 +54,8 @@ from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, Chanc
 from esm_lit.systems.sequence_matching import SequenceSpec, progress, sequence_similarity
 
 COLUMNS = ["method", "matching", "average_precision", "precision_at_full_recall", "recall_at_full_precision", "roc_auc",
-           "authors_pr_auc", "n_frames", "n_positive", "positive_rate"]
+           "authors_pr_auc", "authors_precision_at_full_recall", "n_frames", "n_positive", "positive_rate"]
+PROTOCOLS = ("ours", "authors")
 #: ``run``'s default BoW descriptors (its bow_* keys)
 SIFT_DEFAULT = SiftOptions(sift_size=64, keypoints="dense", dense_step=4, dense_scales=(4.0,))
 COLORS = {"PU": "red", "BoW": "blue", "pixelwise": "black", "chance": "magenta"}
@@ -111,7 +120,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         bow_weighting: str = "tfidf", bow_pyramid: int = 0, bow_power: float = 0.5,
         bow_frames_per_episode: int = 64, train_root: str | Path | None = None,
         sequence_length: int = 20, sequence_step_m: float = 0.15, sequence_turn_m: float = 1.0,
-        loggers: Any = None) -> dict[str, Any]:
+        protocol: str = "ours", loggers: Any = None) -> dict[str, Any]:
     """Figure 6a/6c over the digit-world episodes of ``split`` (module docstring).
 
     BoW keys (``systems.place_describers``): the vocabulary (``bow_words`` k-means words over SIFT of
@@ -128,10 +137,14 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     Sequence keys (``systems.sequence_matching.SequenceSpec``, tuned on the same validation episodes):
     ``sequence_length`` views, ``sequence_step_m`` metres of progress apart, ``sequence_turn_m`` metres per
     radian turned; ``sequence_length=1``: single views only (the paper's comparison).
+
+    ``protocol``: "ours" (above) or "authors" (the authors' scoring, module docstring; ``labels`` is then "place").
     """
     out_dir = Path(out_dir)
     if labels not in ("match", "place"):
         raise ValueError(f"labels={labels!r}: choose 'match' or 'place'")
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol={protocol!r}: choose one of {list(PROTOCOLS)}")
     try:
         seq = SequenceSpec(int(sequence_length), float(sequence_step_m), float(sequence_turn_m))
     except (TypeError, ValueError) as e:
@@ -167,10 +180,21 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         episodes.append((d, ep))
         ep_labels.append(place)
         for name, desc in describers.items():
-            sim = similarity_matrix(desc, desc.describe(frames))
+            z = desc.describe(frames)
+            sim = similarity_matrix(desc, z)
+            if protocol == "authors":
+                mat, kind = authors_matrix(desc, z, sim)
             for key in ([name] + [name + SEQUENCE] * seq.enabled):
-                s, m, y = score_episode(sequence_similarity(sim, prog, seq) if key != name else sim, pose,
-                                        measured, place, radius_m, recent_window, label_radius_m, labels)
+                if protocol == "authors":  # the whole matrix scaled, gated on the true poses (not pixel-wise)
+                    gate = None if name == "pixelwise" else torch.from_numpy(pose)
+                    m_k, k_k = ((mat, kind) if key == name else
+                                (sequence_similarity(authors_similarity(torch.from_numpy(mat), kind).numpy(), prog,
+                                                     seq), "similarity"))
+                    s = loop_closure_scores(torch.from_numpy(m_k), gate, k_k, recent_window, radius_m).numpy()
+                    m, y = np.full(s.shape, -1), place  # no recalled frame kept; method-independent labels
+                else:
+                    s, m, y = score_episode(sequence_similarity(sim, prog, seq) if key != name else sim, pose,
+                                            measured, place, radius_m, recent_window, label_radius_m, labels)
                 scores[key].append(s)
                 matches[key].append(m)
                 ys[key].append(y)
@@ -179,21 +203,22 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     axes = [fig.add_subplot(1, 1 + seq.enabled, i + 1) for i in range(1 + seq.enabled)]
     seq_name = f"sequence {seq.length} x {seq.step_m:g} m"
     for key in keys:
-        r, s, y = pooled_metrics(scores[key], matches[key], ys[key])
+        r, s, y = pooled_metrics(scores[key], matches[key], ys[key], every_frame=protocol == "authors")
         pooled[key], pooled_y[key] = s, y
         on_seq = key.endswith(SEQUENCE)
-        rows.append([key, seq_name if on_seq else "view"] + [r[c] for c in COLUMNS[2:7]]
+        rows.append([key, seq_name if on_seq else "view"] + [r[c] for c in COLUMNS[2:8]]
                     + [int(y.size), int(y.sum()), float(y.mean())])
         p, rc, _ = pr_curve(torch.from_numpy(s), torch.from_numpy(y))
         name = key.removesuffix(SEQUENCE)
         axes[int(on_seq)].plot(np.r_[0.0, rc.numpy()], np.r_[1.0, p.numpy()], color=COLORS.get(name),
                                label=f"{name} (AP {r['average_precision']:.3f})")
-    for ax, title in zip(axes, ["(c) loop closure, single views", f"(c') {seq_name} (progress-aligned)"]):
+    tag = ", authors' protocol" if protocol == "authors" else ""
+    for ax, title in zip(axes, [f"(c) loop closure, single views{tag}", f"(c') {seq_name} (progress-aligned){tag}"]):
         ax.set_xlabel("recall"), ax.set_ylabel("precision"), ax.set_xlim(0, 1), ax.set_ylim(0, 1.02)
         ax.set_title(title, fontsize=9), ax.legend(loc="lower left", fontsize=8)
     save_figure(fig, out_dir, "fig6c_pr", loggers)
     write_table(out_dir, "fig6_table", COLUMNS, rows, loggers, title="Figure 6c: loop-closure detection")
-    if "PU" in describers:
+    if "PU" in describers and protocol == "ours":  # the authors' scores keep no recalled frame
         pu_labels = [frame_labels(np.asarray(ep["pose"]), m, p, label_radius_m, labels)
                      for (_, ep), m, p in zip(episodes, matches["PU"], ep_labels)]
         _examples(out_dir, episodes, scores["PU"], matches["PU"], pu_labels, loggers)
@@ -209,14 +234,27 @@ def score_episode(sim: np.ndarray, pose: np.ndarray, measured: np.ndarray, place
     return s, m, frame_labels(pose, m, place, label_radius_m, labels)
 
 
-def pooled_metrics(scores: list[np.ndarray], matches: list[np.ndarray], ys: list[np.ndarray]
-                   ) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
-    """``metrics.loop_closure_pr`` over the frames of all episodes where the gate admits a candidate; returns the
-    metrics and those frames' pooled scores and labels."""
+def pooled_metrics(scores: list[np.ndarray], matches: list[np.ndarray], ys: list[np.ndarray],
+                   every_frame: bool = False) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
+    """``metrics.loop_closure_pr`` over the frames of all episodes where the gate admits a candidate (every frame
+    with ``every_frame``, the authors' way); returns the metrics and those frames' pooled scores and labels."""
     has = np.concatenate(matches) >= 0
+    if every_frame:
+        has[:] = True
     s, y = np.concatenate(scores)[has], np.concatenate(ys)[has]
     r = {k: float(v) for k, v in loop_closure_pr(torch.from_numpy(s), torch.from_numpy(y)).items()}
     return r, s, y
+
+
+def authors_matrix(describer: Any, desc: torch.Tensor, sim: np.ndarray) -> tuple[np.ndarray, str]:
+    """The (T, T) matrix and its kind as the authors' scoring takes them: the PU's embedding distances D (the
+    checkpoint's; the authors' L1), pixel-wise mean absolute differences ``1 - sim``, else the similarities ``sim``
+    (BoW cosine, chance draws). desc: (T, D) descriptors; sim: (T, T) ``similarity_matrix``."""
+    if isinstance(describer, PlaceUnitDescriber):
+        return embedding_distance(desc, desc, describer.distance).double().numpy(), "distance"
+    if isinstance(describer, PixelwiseDescriber):
+        return 1.0 - sim, "distance"
+    return sim, "similarity"
 
 
 def frame_labels(pose: np.ndarray, matches: np.ndarray, place: np.ndarray, radius_m: float,

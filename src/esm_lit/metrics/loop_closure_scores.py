@@ -51,6 +51,19 @@ def admissible_pairs(
     return ok
 
 
+def authors_similarity(matrix: Tensor, kind: str = "distance") -> Tensor:
+    """(N, N) float64 in [0, 1]: ``1 - mat2gray(matrix)`` for distances, ``mat2gray(matrix)`` for similarities
+    (one min-max over the whole matrix, as the authors). matrix: (N, N) real, finite."""
+    matrix = _as_real(matrix, "matrix")
+    if matrix.ndim != 2 or matrix.shape[0] != matrix.shape[1] or matrix.numel() == 0:
+        raise ValueError(f"matrix must be a non-empty square (N, N) tensor, got shape {tuple(matrix.shape)}")
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    check_finite(matrix, "matrix")
+    s = mat2gray(matrix)
+    return 1.0 - s if kind == "distance" else s
+
+
 def loop_closure_scores(
     matrix: Tensor,
     poses: Tensor | None = None,
@@ -75,14 +88,7 @@ def loop_closure_scores(
     >>> loop_closure_scores(d, recent_window=1)
     tensor([0.0000, 0.7500, 0.5000], dtype=torch.float64)
     """
-    matrix = _as_real(matrix, "matrix")
-    if matrix.ndim != 2 or matrix.shape[0] != matrix.shape[1] or matrix.numel() == 0:
-        raise ValueError(f"matrix must be a non-empty square (N, N) tensor, got shape {tuple(matrix.shape)}")
-    if kind not in KINDS:
-        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
-    check_finite(matrix, "matrix")
-    s = mat2gray(matrix)
-    sim = 1.0 - s if kind == "distance" else s
+    sim = authors_similarity(matrix, kind)
     ok = admissible_pairs(matrix.shape[0], poses, recent_window, radius).to(sim.device)
     return torch.where(ok, sim, torch.zeros_like(sim)).amax(0)
 
