@@ -84,3 +84,28 @@ def test_mined_step_is_eq3_on_the_nearest_negative():
         en = sys.net(n.flatten(0, 1)).reshape(3, 4, -1)
         pick = torch.stack([en[b, int(((ea[b] - en[b]) ** 2).mean(-1).argmin())] for b in range(3)])
     torch.testing.assert_close(loss, triplet_loss(ea, ep, pick), rtol=1e-5, atol=1e-6)
+
+
+def test_validation_writes_distance_figures_and_the_per_triplet_table(tmp_path):
+    """The figures' table holds D(a, p) and D(a, n) of every validation triplet under the trained net (numpy
+    oracle), its accuracy is the logged val/triplet_acc; the sanity check writes nothing."""
+    import csv
+
+    torch.manual_seed(0)
+    sys = PlaceUnitSystem(place_net="small", image_size=32, dim=16, net_kwargs={"width": 8, "hidden": 32})
+    val_set = _Triplets(20, seed=5)
+    tr = trainer(tmp_path, max_epochs=1, num_sanity_val_steps=1)
+    tr.fit(sys, DataLoader(_Triplets(16, seed=0), batch_size=8), DataLoader(val_set, batch_size=8))
+    out = tmp_path / "figures"
+    assert (out / "pu_val_distances.png").is_file() and (out / "pu_val_triplets.png").is_file()
+    rows = list(csv.DictReader(open(out / "pu_val_distances.csv")))
+    assert len(rows) == 20  # every validation triplet once: the sanity batch was not kept
+    sys.eval()
+    with torch.no_grad():
+        emb = {k: sys(torch.stack([it[k] for it in val_set.items])).numpy() for k in ("anchor", "positive", "negative")}
+    d_pos = ((emb["anchor"] - emb["positive"]) ** 2).mean(1)
+    d_neg = ((emb["anchor"] - emb["negative"]) ** 2).mean(1)
+    np.testing.assert_allclose([float(r["d_pos"]) for r in rows], d_pos, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose([float(r["d_neg"]) for r in rows], d_neg, rtol=1e-4, atol=1e-6)
+    acc = np.mean([int(r["correct"]) for r in rows])
+    assert acc == pytest.approx(float(tr.callback_metrics["val/triplet_acc"]), abs=1e-6)

@@ -122,6 +122,7 @@ class PlaceUnitConfig(_OptimConfig):
     dim: int = 128                   # h(I_t) dimension
     distance: str = "mse"            # D of Eq. 3: mse (paper) | l1 (authors)
     net_kwargs: dict[str, Any] = field(default_factory=dict)
+    figures: bool = True             # validation distance histograms, example triplets, per-triplet table
 
 
 @dataclass

@@ -4,15 +4,20 @@ Batches (data_modules/triplets.py): ``anchor``, ``positive``, ``negative`` (B,3,
 ``negative`` of shape (B,K,3,S,S) (``data.n_negatives=K``) is mined online: each triplet uses its negative nearest
 to the anchor in embedding space (chosen without gradient), the loss is still Eq. 3 on (anchor, positive, that one).
 Distance ``mse`` (paper: mean squared difference of the 128-D embeddings) or ``l1`` (authors).
-Metrics: ``stage/loss`` and ``stage/triplet_acc`` = fraction of triplets with D(a, p) < D(a, n).
+Metrics: ``stage/loss`` and ``stage/triplet_acc`` = fraction of triplets with D(a, p) < D(a, n). With ``figures``
+(default) every validation epoch writes the distance histograms, example triplets and a per-triplet table into
+``<default_root_dir>/figures/`` and logs the figures (``pu_figures.py``; rank 0's share of the triplets).
 """
 from __future__ import annotations
+
+from pathlib import Path
 
 import lightning as L
 import torch
 from torchmetrics import MeanMetric
 
 from esm_lit.models import build_place_net, pair_distance, triplet_loss
+from esm_lit.systems import pu_figures
 from esm_lit.systems._optim import adam_with_schedule, check_choice
 
 
@@ -31,7 +36,7 @@ class PlaceUnitSystem(L.LightningModule):
 
     def __init__(self, place_net: str = "small", image_size: int = 64, dim: int = 128, distance: str = "mse",
                  net_kwargs: dict | None = None, lr: float = 2e-3, betas: tuple[float, float] = (0.5, 0.999),
-                 schedule: str = "none", lr_step_size: int = 15000, lr_gamma: float = 0.1):
+                 schedule: str = "none", lr_step_size: int = 15000, lr_gamma: float = 0.1, figures: bool = True):
         super().__init__()
         self.save_hyperparameters()
         check_choice(distance, ("mse", "l1"), "distance")
@@ -41,6 +46,8 @@ class PlaceUnitSystem(L.LightningModule):
         except ValueError as e:
             raise ValueError(f"place_net={place_net!r}: {e}") from None
         self.train_acc, self.val_acc, self.test_acc = MeanMetric(), MeanMetric(), MeanMetric()
+        self._val_d: list[tuple[torch.Tensor, torch.Tensor]] = []  # (d_pos, d_neg) of this validation epoch
+        self._val_examples: dict[str, torch.Tensor] | None = None
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         """frames (B,3,S,S) in [-1, 1] -> embeddings (B, dim)."""
@@ -56,12 +63,40 @@ class PlaceUnitSystem(L.LightningModule):
         if mined:
             en = hardest_negative(ea, en.reshape(B, n.shape[1], -1), d)
         loss = triplet_loss(ea, ep, en, d)
-        correct = (pair_distance(ea, ep, d) < pair_distance(ea, en, d)).float()
+        d_pos, d_neg = pair_distance(ea, ep, d), pair_distance(ea, en, d)
+        correct = (d_pos < d_neg).float()
+        if stage == "val" and self.hparams.figures:
+            self._keep_for_figures(batch, mined, d_pos, d_neg)
         acc = getattr(self, f"{stage}_acc")
         acc.update(correct.detach())
         self.log(f"{stage}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True, batch_size=B)
         self.log(f"{stage}/triplet_acc", acc, on_step=False, on_epoch=True, prog_bar=stage == "val", batch_size=B)
         return loss
+
+    def _keep_for_figures(self, batch: dict, mined: bool, d_pos: torch.Tensor, d_neg: torch.Tensor) -> None:
+        self._val_d.append((d_pos.detach().float().cpu(), d_neg.detach().float().cpu()))
+        if self._val_examples is None:  # the first batch's first triplets, with the distances of what is shown
+            k = min(6, d_pos.shape[0])
+            a, p, n = batch["anchor"][:k], batch["positive"][:k], batch["negative"][:k]
+            ex_neg = d_neg[:k]
+            if mined:  # show the first candidate and its own distance
+                n = n[:, 0]
+                ex_neg = pair_distance(self.net(a), self.net(n), self.hparams.distance)
+            self._val_examples = {"anchor": a.cpu(), "positive": p.cpu(), "negative": n.cpu(),
+                                  "d_pos": d_pos[:k].detach().float().cpu(), "d_neg": ex_neg.detach().float().cpu()}
+
+    def on_validation_epoch_start(self) -> None:
+        self._val_d, self._val_examples = [], None
+
+    def on_validation_epoch_end(self) -> None:
+        tr = self._trainer
+        if not self._val_d or tr is None or tr.sanity_checking or not tr.is_global_zero:
+            return
+        d_pos = torch.cat([p for p, _ in self._val_d]).numpy()
+        d_neg = torch.cat([n for _, n in self._val_d]).numpy()
+        pu_figures.write_validation_outputs(Path(tr.default_root_dir) / "figures", d_pos, d_neg, self._val_examples,
+                                            tr.loggers or None)
+        self._val_d, self._val_examples = [], None
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         return self._step(batch, "train")
