@@ -1,5 +1,6 @@
 # @package _global_
-# Optuna (TPE) over lambda and the loop-closure masks (closeness radius, recent-visit window) [+ GU write window].
+# Optuna (TPE) over lambda, the loop-closure masks (closeness radius, recent-visit window) and sequence length
+# [+ GU write window].
 # esm-lit fit experiment=finetune_esmn -m hparams_search=esmn_optuna run_name=esmn_search
 defaults:
   - override /hydra/sweeper: optuna
@@ -22,5 +23,6 @@ hydra:
       model.lam: interval(0.05, 0.95)
       model.radius_m: interval(1.0, 6.0)
       model.recent_window: range(20, 200, step=20)
+      model.sequence_length: choice(1, 10, 20)   # loop-closure sequence matching (1: single view)
       # GU write window: ESMNSystem has no write-window argument yet; enable when it lands:
       # model.write_window: choice(16, 24, 32, 48)
