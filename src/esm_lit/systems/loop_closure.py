@@ -197,7 +197,10 @@ class LoopClosureDetector:
     def _sequence_similarity(self, descriptor: torch.Tensor, memory: np.ndarray, prog: float) -> torch.Tensor:
         """(M,) mean similarity over the sequence offsets between the next step and the memory steps (M,)."""
         t = self._n
-        p = np.append(self._prog[:t], prog)
+        if t == self._prog.shape[0]:
+            self._prog = np.concatenate([self._prog, np.empty(max(64, t))])
+        self._prog[t] = prog  # the next step's slot (``add`` writes the same value), so no copy per query
+        p = self._prog[: t + 1]
         q = offset_frames(p, np.array([t]), self.sequence)[:, 0]
         a = offset_frames(p, memory, self.sequence)
         cur = descriptor.detach().reshape(-1)
