@@ -33,3 +33,10 @@ def test_experiment_sweep_syntax_is_left_to_hydra():
     assert _unknown_experiment(["experiment=glob(*)"]) is None
     assert _unknown_experiment(["experiment=choice(train_bvu,pretrain_pu)"]) is None
     assert "unknown experiment 'nope'" in _unknown_experiment(["experiment=nope"])
+
+
+def test_evaluate_names_a_bad_setting_without_a_traceback(capsys, tmp_path):
+    code = main(["evaluate", "fig6", f"root={tmp_path}", f"out_dir={tmp_path / 'o'}", "protocol=paper",
+                 "logger=none"])
+    err = capsys.readouterr().err
+    assert code == 2 and "esm-lit evaluate fig6: protocol='paper'" in err and "Traceback" not in err

@@ -145,6 +145,10 @@ def main(argv: list[str]) -> int:
     except ValueError as e:
         print(f"esm-lit evaluate: {e}", file=sys.stderr)
         return 2
-    res = run_evaluation(name, kwargs, logger)
+    try:
+        res = run_evaluation(name, kwargs, logger)
+    except ValueError as e:  # bad settings or input files, named by the message (checked before the heavy work)
+        print(f"esm-lit evaluate {name}: {e}", file=sys.stderr)
+        return 2
     print(f"esm-lit evaluate {name}: wrote {res['run_dir']}")
     return 0
