@@ -49,7 +49,8 @@ def test_fig5_fig6_table1(dataset, tmp_path):
     methods = ["PU", "BoW", "pixelwise", "chance"]
     assert [r[0] for r in out6["table"]] == methods + [m + " + sequence" for m in methods]
     assert [r[1] for r in out6["table"]] == ["view"] * 4 + ["sequence 20 x 0.15 m"] * 4
-    assert (tmp_path / "f6" / "vocab.npz").is_file() and (tmp_path / "f6" / "fig6c_pr.png").is_file()
+    for name in ("vocab.npz", "fig6c_pr.png", "fig6a_examples.png", "fig6a_examples_sequence.png"):
+        assert (tmp_path / "f6" / name).is_file(), name
     rows = list(csv.DictReader(open(tmp_path / "f6" / "fig6_table.csv")))
     assert all(0.0 <= float(r["average_precision"]) <= 1.0 for r in rows)
     auth = fig6.run(dataset, tmp_path / "f6a", pu_ckpt=pu, recent_window=40, bow_words=32, sequence_length=1,

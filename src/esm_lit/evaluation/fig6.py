@@ -29,9 +29,11 @@ routes that revisit as much as ours the true-position gate decides most of the r
 Labelling with the gate's own 3.16 m radius made almost every frame of a corridor maze a "revisit" and let the
 closeness gate alone decide (chance AP ~1). Scores of all episodes are pooled for ``metrics.loop_closure_pr``.
 
-Writes ``fig6c_pr.png`` (single views; with sequences a second panel), ``fig6_table.csv/.md`` (AP, precision at 100 % recall, recall at 100 % precision, ROC-AUC,
-the authors' PR-AUC), ``fig6a_examples.png`` (anchor and recalled views of the best PU matches, their positions on
-the GT map). Returns {"table": rows, "scores": {method: (N,)}, "labels": {method: (N,)}} over the scored frames.
+Writes ``fig6c_pr.png`` (single views; with sequences a second panel), ``fig6_table.csv/.md`` (AP, precision at
+100 % recall, recall at 100 % precision, ROC-AUC, the authors' PR-AUC and precision at 100 % recall),
+``fig6a_examples.png`` (anchor and recalled views of the best PU matches, their positions on the GT map; with
+sequences also ``fig6a_examples_sequence.png``). Returns {"table": rows, "scores": {method: (N,)}, "labels":
+{method: (N,)}} over the scored frames.
 """
 from __future__ import annotations
 
@@ -219,9 +221,11 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     save_figure(fig, out_dir, "fig6c_pr", loggers)
     write_table(out_dir, "fig6_table", COLUMNS, rows, loggers, title="Figure 6c: loop-closure detection")
     if "PU" in describers and protocol == "ours":  # the authors' scores keep no recalled frame
-        pu_labels = [frame_labels(np.asarray(ep["pose"]), m, p, label_radius_m, labels)
-                     for (_, ep), m, p in zip(episodes, matches["PU"], ep_labels)]
-        _examples(out_dir, episodes, scores["PU"], matches["PU"], pu_labels, loggers)
+        for key, name in (("PU", "fig6a_examples"), ("PU" + SEQUENCE, "fig6a_examples_sequence")):
+            if key in scores:
+                ys_key = [frame_labels(np.asarray(ep["pose"]), m, p, label_radius_m, labels)
+                          for (_, ep), m, p in zip(episodes, matches[key], ep_labels)]
+                _examples(out_dir, episodes, scores[key], matches[key], ys_key, loggers, name=name)
     return {"table": rows, "columns": COLUMNS, "scores": pooled, "labels": pooled_y}
 
 
@@ -268,7 +272,8 @@ def frame_labels(pose: np.ndarray, matches: np.ndarray, place: np.ndarray, radiu
     return (a >= 0) & (d < radius_m)
 
 
-def _examples(out_dir, episodes, scores, matches, labels, loggers, n: int = 4) -> None:
+def _examples(out_dir, episodes, scores, matches, labels, loggers, n: int = 4,
+              name: str = "fig6a_examples") -> None:
     """Fig. 6a: the n best-scoring PU detections: anchor view, recalled view, both positions on the GT map."""
     cands = [(s[t], e, t, int(m[t])) for e, (s, m) in enumerate(zip(scores, matches)) for t in range(len(s))
              if m[t] >= 0]
@@ -295,4 +300,4 @@ def _examples(out_dir, episodes, scores, matches, labels, loggers, n: int = 4) -
             uv = world_to_grid(np.asarray(ep["pose"])[[t, a], :2], meta["origin"], meta["cell_m"])
             ax.scatter(uv[:, 1], uv[:, 0], s=[40, 20], c=["red", "yellow"], edgecolors="k")
         ax.set_title(f"score {score:.3f} {'TP' if labels[e][t] else 'FP'}", fontsize=8), ax.axis("off")
-    save_figure(fig, out_dir, "fig6a_examples", loggers)
+    save_figure(fig, out_dir, name, loggers)
