@@ -17,7 +17,6 @@ import torch
 from torchmetrics import MeanMetric
 
 from esm_lit.models import build_place_net, pair_distance, triplet_loss
-from esm_lit.systems import pu_figures
 from esm_lit.systems._optim import adam_with_schedule, check_choice
 
 
@@ -94,8 +93,10 @@ class PlaceUnitSystem(L.LightningModule):
             return
         d_pos = torch.cat([p for p, _ in self._val_d]).numpy()
         d_neg = torch.cat([n for _, n in self._val_d]).numpy()
-        pu_figures.write_validation_outputs(Path(tr.default_root_dir) / "figures", d_pos, d_neg, self._val_examples,
-                                            tr.loggers or None)
+        from esm_lit.systems.pu_figures import write_validation_outputs  # matplotlib only when figures are drawn
+
+        write_validation_outputs(Path(tr.default_root_dir) / "figures", d_pos, d_neg, self._val_examples,
+                                 tr.loggers or None)
         self._val_d, self._val_examples = [], None
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
