@@ -408,10 +408,7 @@ def build_core(parts: dict[str, nn.Module | None], h: dict[str, Any], device=Non
     elif h["corrector"] == "posegraph":
         try:
             reg_kw, graph_kw = _split_kwargs(h["corrector_kwargs"], ViewRegistration, PoseGraph)
-            # the graph takes whole registrations, searched on a grid of half-cell shifts (0.12 m for 0.24 m cells:
-            # validation correlation at t = 1,580 0.866 -> 0.911; docs/results.md, Table I)
-            half_cell = h["map_extent"] / h["map_size"] / 2
-            registration = ViewRegistration(h["map_extent"], **{"fraction": 1.0, "shift_step_m": half_cell, **reg_kw})
+            registration = ViewRegistration(h["map_extent"], **{"fraction": 1.0, **reg_kw})
             graph = PoseGraph(**graph_kw)
         except (TypeError, ValueError) as e:
             raise ValueError(f"corrector_kwargs for corrector='posegraph': {e}") from None
