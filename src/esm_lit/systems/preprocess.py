@@ -28,7 +28,10 @@ def frames_to_network(frames: np.ndarray | torch.Tensor, image_size: int) -> tor
     a = a[None] if single else a
     if a.shape[1:3] != (image_size, image_size):
         a = np.stack([cv2.resize(f, (image_size, image_size), interpolation=cv2.INTER_AREA) for f in a])
-    t = torch.from_numpy(np.ascontiguousarray(a)).permute(0, 3, 1, 2).float().div_(127.5).sub_(1.0)
+    a = np.ascontiguousarray(a)
+    if not a.flags.writeable:  # memory-mapped episode frames: torch only wraps writable memory (the copy is uint8)
+        a = a.copy()
+    t = torch.from_numpy(a).permute(0, 3, 1, 2).float().div_(127.5).sub_(1.0)
     return t[0] if single else t
 
 
