@@ -26,9 +26,9 @@ _TOL_M = 1e-9  # rounding slack of cumulative sums: equal steps align exactly
 
 @dataclass(frozen=True)
 class SequenceSpec:
-    """length: views per sequence (1 = single view, the paper); step_m: progress between two views, metres;
-    turn_m: metres of progress per radian turned. Defaults tuned on the maze5 validation episodes
-    (docs/results.md, Figure 6c): 20 views over 3 m."""
+    """length: views per sequence (1, the default, = the single view of the paper); step_m: progress between two
+    views, metres; turn_m: metres of progress per radian turned. ``evaluate fig6`` uses 20 views 0.15 m apart at
+    1 m per radian, chosen on the maze5 validation episodes (docs/results.md, Figure 6c)."""
 
     length: int = 1
     step_m: float = 0.15
