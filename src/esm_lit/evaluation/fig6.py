@@ -147,10 +147,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         raise ValueError(f"labels={labels!r}: choose 'match' or 'place'")
     if protocol not in PROTOCOLS:
         raise ValueError(f"protocol={protocol!r}: choose one of {list(PROTOCOLS)}")
-    try:
-        seq = SequenceSpec(int(sequence_length), float(sequence_step_m), float(sequence_turn_m))
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"sequence_length / sequence_step_m / sequence_turn_m: {e}") from None
+    seq = SequenceSpec.from_keys(sequence_length, sequence_step_m, sequence_turn_m)
     want = methods or ("PU", "BoW", "pixelwise", "chance")
     if "BoW" in want:  # settings checked before any work
         sift = SiftOptions(int(bow_sift_size), bow_keypoints, int(bow_dense_step), tuple(bow_dense_scales),
@@ -172,7 +169,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     scores: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     matches: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     ys: dict[str, list[np.ndarray]] = {k: [] for k in keys}
-    episodes, ep_labels = [], []
+    episodes = []
     for d in digit_episodes(root, split):
         ep = read_episode(d, names=["frames", "pose", "pose_measured", "delta_measured", "global_free"], mmap=True)
         frames, pose = np.asarray(ep["frames"]), np.array(ep["pose"])  # a copy: torch needs writable memory
@@ -180,7 +177,6 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         prog = progress(np.asarray(ep["delta_measured"]), seq.turn_m)
         place = loop_closure_labels(torch.from_numpy(pose), recent_window, label_radius_m).numpy()
         episodes.append((d, ep))
-        ep_labels.append(place)
         for name, desc in describers.items():
             z = desc.describe(frames)
             sim = similarity_matrix(desc, z)
@@ -223,9 +219,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     if "PU" in describers and protocol == "ours":  # the authors' scores keep no recalled frame
         for key, name in (("PU", "fig6a_examples"), ("PU" + SEQUENCE, "fig6a_examples_sequence")):
             if key in scores:
-                ys_key = [frame_labels(np.asarray(ep["pose"]), m, p, label_radius_m, labels)
-                          for (_, ep), m, p in zip(episodes, matches[key], ep_labels)]
-                _examples(out_dir, episodes, scores[key], matches[key], ys_key, loggers, name=name)
+                _examples(out_dir, episodes, scores[key], matches[key], ys[key], loggers, name=name)
     return {"table": rows, "columns": COLUMNS, "scores": pooled, "labels": pooled_y}
 
 
@@ -242,10 +236,10 @@ def pooled_metrics(scores: list[np.ndarray], matches: list[np.ndarray], ys: list
                    every_frame: bool = False) -> tuple[dict[str, float], np.ndarray, np.ndarray]:
     """``metrics.loop_closure_pr`` over the frames of all episodes where the gate admits a candidate (every frame
     with ``every_frame``, the authors' way); returns the metrics and those frames' pooled scores and labels."""
-    has = np.concatenate(matches) >= 0
-    if every_frame:
-        has[:] = True
-    s, y = np.concatenate(scores)[has], np.concatenate(ys)[has]
+    s, y = np.concatenate(scores), np.concatenate(ys)
+    if not every_frame:
+        has = np.concatenate(matches) >= 0
+        s, y = s[has], y[has]
     r = {k: float(v) for k, v in loop_closure_pr(torch.from_numpy(s), torch.from_numpy(y)).items()}
     return r, s, y
 

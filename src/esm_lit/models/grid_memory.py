@@ -183,6 +183,8 @@ class _WorldFrameMemory(GridMemory):
     def __init__(self, *args, start_pose=(0.0, 0.0, math.pi / 2), origin=None, **kw):
         self.start_pose = np.asarray(start_pose, dtype=np.float64).reshape(3)
         self._origin_arg = origin
+        self._agent_consts: dict = {}  # agent-frame points per key of ``_pose_points`` (fixed by size and cell)
+        self._origin_memo: dict = {}  # world (x, y) of grid corners (``_region_origin``)
         super().__init__(*args, **kw)
         self.origin = (np.asarray(origin, np.float64) if origin is not None else
                        np.array([-self.width * self.cell / 2, self.height * self.cell / 2]))
@@ -207,20 +209,24 @@ class _WorldFrameMemory(GridMemory):
     def move(self, delta) -> None:
         self.pose = G.compose(self.pose, _delta_np(delta, self.batch))
 
+    def _pose_cache(self, b: int) -> dict:
+        """Head b's memo of grid points and window boxes, emptied when its pose or the origin changes."""
+        stamp = (self.pose[b].tobytes(), np.asarray(self.origin, np.float64).tobytes())
+        entry = self._uv_cache.get(b)
+        if entry is None or entry[0] != stamp:
+            entry = self._uv_cache[b] = (stamp, {})
+        return entry[1]
+
     def _pose_points(self, b: int, key) -> np.ndarray:
         """Grid (u, v) of agent-frame points at pose b: key (h, w) -> the (4, 2) corners of the centred h x w
         window; key "centre" -> (1, 2) the centre cell's centre (H//2 + 0.5, W//2 + 0.5). Cached until the pose or
         the origin changes (the corners' query computes the centre with them)."""
-        origin = np.asarray(self.origin, np.float64)
-        stamp = (self.pose[b].tobytes(), origin.tobytes())
-        entry = self._uv_cache.get(b)
-        if entry is None or entry[0] != stamp:
-            entry = self._uv_cache[b] = (stamp, {})
-        known = entry[1]
+        known = self._pose_cache(b)
         uv = known.get(key)
         if uv is None:
             pts = self._agent_points(key)
-            uv = G.world_to_grid(G.agent_to_world(self.pose[b], pts), origin, self.cell)
+            uv = G.world_to_grid(G.agent_to_world(self.pose[b], pts), np.asarray(self.origin, np.float64),
+                                 self.cell)
             if key != "centre":
                 known["centre"], uv = uv[4:], uv[:4]
             known[key] = uv
@@ -228,7 +234,7 @@ class _WorldFrameMemory(GridMemory):
 
     def _agent_points(self, key) -> np.ndarray:
         """Agent-frame (f, l) points of ``_pose_points``: the centre, or an h x w window's corners then the centre."""
-        consts = self.__dict__.setdefault("_agent_consts", {})
+        consts = self._agent_consts
         pts = consts.get(key)
         if pts is None:
             centre = G.map_to_agent(np.array([[self.height // 2 + 0.5, self.width // 2 + 0.5]]), self.height,
@@ -244,18 +250,19 @@ class _WorldFrameMemory(GridMemory):
 
     def _footprint(self, b: int, h: int, w: int, margin: int) -> tuple[int, int, int, int]:
         """Grid bounding box (r0, r1, c0, c1) of the h x w window at pose b, widened by ``margin`` cells."""
-        uv = self._pose_points(b, (h, w))
-        box = self._uv_cache[b][1].get((h, w, "box"))
+        known = self._pose_cache(b)
+        box = known.get((h, w, "box"))
         if box is None:
+            uv = self._pose_points(b, (h, w))
             us, vs = uv[:, 0].tolist(), uv[:, 1].tolist()
-            box = self._uv_cache[b][1][(h, w, "box")] = (math.floor(min(us)), math.ceil(max(us)),
-                                                         math.floor(min(vs)), math.ceil(max(vs)))
+            box = known[(h, w, "box")] = (math.floor(min(us)), math.ceil(max(us)),
+                                          math.floor(min(vs)), math.ceil(max(vs)))
         return box[0] - margin, box[1] + margin, box[2] - margin, box[3] + margin
 
     def _region_origin(self, r0: int, c0: int) -> np.ndarray:
         """World (x, y) of grid corner (r0, c0) (memoised: the heads revisit the same corners step after step)."""
         origin = np.asarray(self.origin, np.float64)
-        memo = self.__dict__.setdefault("_origin_memo", {})
+        memo = self._origin_memo
         key = (r0, c0, origin.tobytes())
         out = memo.get(key)
         if out is None:

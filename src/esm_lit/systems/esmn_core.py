@@ -393,10 +393,7 @@ def build_core(parts: dict[str, nn.Module | None], h: dict[str, Any], device=Non
                        h["store_embeddings"] and parts["place_net"] is not None, device=device, map_channels=k)
     det = None
     if h["loop_closure"] and parts["place_net"] is not None:
-        try:
-            seq = SequenceSpec(int(h["sequence_length"]), float(h["sequence_step_m"]), float(h["sequence_turn_m"]))
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"sequence_length / sequence_step_m / sequence_turn_m: {e}") from None
+        seq = SequenceSpec.from_keys(h["sequence_length"], h["sequence_step_m"], h["sequence_turn_m"])
         det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=h["radius_m"], recent_window=h["recent_window"],
                                   alpha=h["alpha"], sequence=seq)
     registration = graph = None

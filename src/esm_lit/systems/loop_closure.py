@@ -144,24 +144,29 @@ class LoopClosureDetector:
         inc = float(progress_increment(np.asarray(motion, dtype=np.float64).reshape(-1)[:3], self.sequence.turn_m))
         return (float(self._prog[self._n - 1]) if self._n else 0.0) + inc
 
+    def _grow(self, d: torch.Tensor) -> None:
+        """Allocate (64 steps) or double every buffer together; progress keeps one slot more, for the next step
+        a sequence query looks at before it is stored."""
+        n, cap = self._n, 64 if self._desc is None else 2 * self._desc.shape[0]
+        desc = torch.empty(cap, d.numel(), dtype=d.dtype, device=d.device)
+        pos, prog = np.empty((cap, 2), dtype=np.float64), np.empty(cap + 1, dtype=np.float64)
+        if n:
+            desc[:n], pos[:n], prog[:n] = self._desc[:n], self._pos_np[:n], self._prog[:n]
+        self._desc, self._pos_np, self._prog = desc, pos, prog
+        self._pos = torch.from_numpy(self._pos_np)
+
     def add(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor,
             motion: np.ndarray | torch.Tensor | None = None) -> None:
         """Store the descriptor (D,), position (2,) (and, with a sequence, the progress of the measured egomotion
         ``motion`` (3,)) of the next step; buffers grow by doubling."""
-        prog = self._next_progress(motion)
+        self._add(descriptor, position, self._next_progress(motion))
+
+    def _add(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor, prog: float) -> None:
         d = descriptor.detach().reshape(-1)
-        if self._desc is None:
-            self._desc = torch.empty(64, d.numel(), dtype=d.dtype, device=d.device)
-            self._pos_np = np.empty((64, 2), dtype=np.float64)
-            self._pos = torch.from_numpy(self._pos_np)
-        if d.numel() != self._desc.shape[1]:
+        if self._desc is not None and d.numel() != self._desc.shape[1]:
             raise ValueError(f"descriptor has {d.numel()} values, the store holds {self._desc.shape[1]}")
-        if self._n == self._desc.shape[0]:
-            self._desc = torch.cat([self._desc, torch.empty_like(self._desc)])
-            self._pos_np = np.concatenate([self._pos_np, np.empty_like(self._pos_np)])
-            self._pos = torch.from_numpy(self._pos_np)
-        if self._n == self._prog.shape[0]:
-            self._prog = np.concatenate([self._prog, np.empty(max(64, self._prog.shape[0]))])
+        if self._desc is None or self._n == self._desc.shape[0]:
+            self._grow(d)
         self._desc[self._n] = d
         self._pos_np[self._n] = self._xy(position)
         self._prog[self._n] = prog
@@ -174,32 +179,32 @@ class LoopClosureDetector:
         The masks of ``admissible_mask``, evaluated on the stored prefix the recency gate leaves (steps
         ``0 .. t - recent_window``) in numpy; the similarity is computed for the admissible steps only (with a
         sequence, ``motion`` is the next step's measured egomotion (3,))."""
+        return self._query(descriptor, position, self._next_progress(motion))
+
+    def _query(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor, prog: float) -> tuple[float, int]:
         t = self._n
         m = min(t, t - self.recent_window + 1)
         if m <= 0:
             return 0.0, -1
-        if self.radius_m is None:  # every stored step of the prefix: a view of the store
-            idx, stored = None, self._desc[:m]
-        else:
+        idx = None  # None: every stored step of the prefix
+        if self.radius_m is not None:
             d2 = ((self._pos_np[:m] - self._xy(position)) ** 2).sum(-1)
             idx = np.flatnonzero(d2 < self.radius_m ** 2)
             if idx.size == 0:
                 return 0.0, -1
-            stored = self._desc.index_select(0, torch.from_numpy(idx).to(self._desc.device))
-        if self.sequence is None:
-            sims = self.similarity(descriptor.detach().reshape(-1), stored)  # only the admissible rows
+        if self.sequence is None:  # only the admissible rows
+            stored = self._desc[:m] if idx is None else self._desc.index_select(
+                0, torch.from_numpy(idx).to(self._desc.device))
+            sims = self.similarity(descriptor.detach().reshape(-1), stored)
         else:
-            sims = self._sequence_similarity(descriptor, np.arange(m) if idx is None else idx,
-                                             self._next_progress(motion))
+            sims = self._sequence_similarity(descriptor, np.arange(m) if idx is None else idx, prog)
         best = int(torch.argmax(sims))
         return max(float(sims[best]), 0.0), best if idx is None else int(idx[best])
 
     def _sequence_similarity(self, descriptor: torch.Tensor, memory: np.ndarray, prog: float) -> torch.Tensor:
         """(M,) mean similarity over the sequence offsets between the next step and the memory steps (M,)."""
         t = self._n
-        if t == self._prog.shape[0]:
-            self._prog = np.concatenate([self._prog, np.empty(max(64, t))])
-        self._prog[t] = prog  # the next step's slot (``add`` writes the same value), so no copy per query
+        self._prog[t] = prog  # the spare slot of the next step (``_add`` writes the same value): no copy per query
         p = self._prog[: t + 1]
         q = offset_frames(p, np.array([t]), self.sequence)[:, 0]
         a = offset_frames(p, memory, self.sequence)
@@ -215,9 +220,10 @@ class LoopClosureDetector:
     def step(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor,
              motion: np.ndarray | torch.Tensor | None = None) -> LoopClosureMatch | None:
         """Query, then store the current step. Returns the match when ``score >= alpha``, else None."""
-        score, match = self.query(descriptor, position, motion)
+        prog = self._next_progress(motion)
+        score, match = self._query(descriptor, position, prog)
         t = self._n
-        self.add(descriptor, position, motion)
+        self._add(descriptor, position, prog)
         if match >= 0 and score >= self.alpha:
             return LoopClosureMatch(step=t, match=match, score=score)
         return None

@@ -157,6 +157,12 @@ class SiftOptions:
     def scales(self) -> tuple[float, ...]:
         return self.dense_scales or (float(self.dense_step),)
 
+    @classmethod
+    def from_format1(cls, sift_size: int, dense_step: int) -> "SiftOptions":
+        """The options a format-1 vocabulary / the old ``sift_descriptors`` call meant: detected keypoints on the
+        view resized to ``sift_size`` (dense_step 0) or a single-scale grid of pitch ``dense_step``."""
+        return cls(int(sift_size), "dense" if dense_step > 0 else "detect", max(int(dense_step), 1))
+
     def to_dict(self) -> dict:
         return {"sift_size": int(self.sift_size), "keypoints": self.keypoints, "dense_step": int(self.dense_step),
                 "dense_scales": list(self.dense_scales), "rootsift": bool(self.rootsift), "color": self.color}
@@ -230,8 +236,7 @@ def sift_features(frame: np.ndarray, options: SiftOptions = SiftOptions()) -> tu
 
 def sift_descriptors(frame: np.ndarray, sift_size: int = 128, dense_step: int = 0) -> np.ndarray:
     """SIFT descriptors (n, 128) of one frame: detected keypoints (dense_step 0) or a grid of that pitch."""
-    kind = "dense" if dense_step > 0 else "detect"
-    return sift_features(frame, SiftOptions(sift_size, kind, max(int(dense_step), 1)))[0]
+    return sift_features(frame, SiftOptions.from_format1(sift_size, dense_step))[0]
 
 
 def pyramid_weights(levels: int) -> np.ndarray:
@@ -277,7 +282,7 @@ class BoWVocabulary:
     def __init__(self, centres: np.ndarray, idf: np.ndarray, sift: SiftOptions | int = SiftOptions(),
                  dense_step: int | None = None) -> None:
         if not isinstance(sift, SiftOptions):  # the format-1 signature (centres, idf, sift_size, dense_step)
-            sift = SiftOptions(int(sift), "dense" if (dense_step or 0) > 0 else "detect", max(int(dense_step or 0), 1))
+            sift = SiftOptions.from_format1(int(sift), int(dense_step or 0))
         centres = np.asarray(centres, np.float32)
         idf = np.asarray(idf, np.float32)
         if centres.ndim != 2 or centres.shape[1] != sift.dim or idf.shape != (centres.shape[0],):

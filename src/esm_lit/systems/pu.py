@@ -59,30 +59,32 @@ class PlaceUnitSystem(L.LightningModule):
         emb = self.net(torch.cat([a, p, n.flatten(0, 1) if mined else n]))  # one pass: shared weights and BN stats
         ea, ep, en = emb[:B], emb[B:2 * B], emb[2 * B:]
         d = self.hparams.distance
+        candidates = en.reshape(B, n.shape[1], -1) if mined else None
         if mined:
-            en = hardest_negative(ea, en.reshape(B, n.shape[1], -1), d)
+            en = hardest_negative(ea, candidates, d)
         loss = triplet_loss(ea, ep, en, d)
         d_pos, d_neg = pair_distance(ea, ep, d), pair_distance(ea, en, d)
         correct = (d_pos < d_neg).float()
-        if stage == "val" and self.hparams.figures:
-            self._keep_for_figures(batch, mined, d_pos, d_neg)
+        if stage == "val" and self.hparams.figures:  # a mined batch shows its first candidate
+            shown = pair_distance(ea, candidates[:, 0], d) if mined else d_neg
+            self._keep_for_figures(batch, mined, d_pos, d_neg, shown)
         acc = getattr(self, f"{stage}_acc")
         acc.update(correct.detach())
         self.log(f"{stage}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True, batch_size=B)
         self.log(f"{stage}/triplet_acc", acc, on_step=False, on_epoch=True, prog_bar=stage == "val", batch_size=B)
         return loss
 
-    def _keep_for_figures(self, batch: dict, mined: bool, d_pos: torch.Tensor, d_neg: torch.Tensor) -> None:
+    def _keep_for_figures(self, batch: dict, mined: bool, d_pos: torch.Tensor, d_neg: torch.Tensor,
+                          d_shown: torch.Tensor) -> None:
+        """Keep this batch's distances; from the first batch also its first triplets as shown (a mined batch: the
+        first candidate negative, at its distance ``d_shown``)."""
         self._val_d.append((d_pos.detach().float().cpu(), d_neg.detach().float().cpu()))
-        if self._val_examples is None:  # the first batch's first triplets, with the distances of what is shown
+        if self._val_examples is None:
             k = min(6, d_pos.shape[0])
-            a, p, n = batch["anchor"][:k], batch["positive"][:k], batch["negative"][:k]
-            ex_neg = d_neg[:k]
-            if mined:  # show the first candidate and its own distance
-                n = n[:, 0]
-                ex_neg = pair_distance(self.net(a), self.net(n), self.hparams.distance)
-            self._val_examples = {"anchor": a.cpu(), "positive": p.cpu(), "negative": n.cpu(),
-                                  "d_pos": d_pos[:k].detach().float().cpu(), "d_neg": ex_neg.detach().float().cpu()}
+            n = batch["negative"][:k, 0] if mined else batch["negative"][:k]
+            self._val_examples = {"anchor": batch["anchor"][:k].cpu(), "positive": batch["positive"][:k].cpu(),
+                                  "negative": n.cpu(), "d_pos": d_pos[:k].detach().float().cpu(),
+                                  "d_neg": d_shown[:k].detach().float().cpu()}
 
     def on_validation_epoch_start(self) -> None:
         self._val_d, self._val_examples = [], None
@@ -97,7 +99,6 @@ class PlaceUnitSystem(L.LightningModule):
 
         write_validation_outputs(Path(tr.default_root_dir) / "figures", d_pos, d_neg, self._val_examples,
                                  tr.loggers or None)
-        self._val_d, self._val_examples = [], None
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         return self._step(batch, "train")

@@ -42,6 +42,15 @@ class SequenceSpec:
         if not self.turn_m >= 0:
             raise ValueError(f"sequence turn_m must be >= 0 metres per radian, got {self.turn_m!r}")
 
+    @classmethod
+    def from_keys(cls, sequence_length, sequence_step_m, sequence_turn_m) -> "SequenceSpec":
+        """From the ``sequence_length`` / ``sequence_step_m`` / ``sequence_turn_m`` config keys (ESMN, Table I,
+        Figure 6); ValueError naming them when one is invalid."""
+        try:
+            return cls(int(sequence_length), float(sequence_step_m), float(sequence_turn_m))
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"sequence_length / sequence_step_m / sequence_turn_m: {e}") from None
+
     @property
     def enabled(self) -> bool:
         return self.length > 1
