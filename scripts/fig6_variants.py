@@ -9,7 +9,10 @@ MODE:
   the GT maps are not available to a model);
 * ``fusion``: the PU's and the tuned BoW's similarities combined (mean, mean of per-episode ranks, product),
   single views and sequences (BoW vocabulary learned on ``--train-root``'s train split or read from ``--vocab``);
-* ``recentre``: the sequence-matched PU's recalled frame moved to the best single view within +-3 / 10 / 40 steps.
+* ``recentre``: the sequence-matched PU's recalled frame moved to the best single view within +-3 / 10 / 40 steps;
+* ``pose-oracle``: a describer that knows the *true* poses, ``exp(-(distance_m + c * heading_difference_rad))``
+  for c = 0, 0.5, 1, 2, 5 m per radian (c = 0: perfect heading-free recognition), and how many gated frames have
+  an admissible frame truly within 1 m, and within 1 m and 45 degrees.
 
 Gate on the measured positions (sqrt(10) m), recent window 80, "match" labels within 1 m, every gated frame
 pooled (``evaluation.fig6.score_episode`` / ``pooled_metrics``). One line per variant: AP, precision at 100 %
@@ -80,7 +83,7 @@ def report(name: str, episodes: list[dict], sims: list[np.ndarray], recentre: in
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("mode", choices=("index", "map-oracle", "fusion", "recentre"))
+    ap.add_argument("mode", choices=("index", "map-oracle", "fusion", "recentre", "pose-oracle"))
     ap.add_argument("root")
     ap.add_argument("split")
     ap.add_argument("pu_ckpt")
@@ -122,6 +125,22 @@ def main() -> None:
                         ("product", lambda p, b: p * b)):
             report(f"PU x BoW {name}, single views", episodes, [f(ep["pu"], ep["bow"]) for ep in episodes])
             report(f"PU x BoW {name} + sequence", episodes, [seq(ep, f(ep["pu"], ep["bow"])) for ep in episodes])
+    elif args.mode == "pose-oracle":
+        for ep in episodes:
+            p = ep["pose"]
+            ep["dist"] = np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1)
+            ep["turn"] = np.abs((p[:, None, 2] - p[None, :, 2] + np.pi) % (2 * np.pi) - np.pi)
+        for c in (0.0, 0.5, 1.0, 2.0, 5.0):
+            report(f"pose oracle c = {c:g} m/rad", episodes,
+                   [np.exp(-(ep["dist"] + c * ep["turn"])) for ep in episodes])
+        near = same = gated = 0
+        for ep in episodes:
+            adm = admissible_pairs(len(ep["pose"]), torch.from_numpy(ep["measured"]), RECENT, AUTHORS_RADIUS_M).numpy()
+            close = adm & (ep["dist"] < LABEL_RADIUS)
+            gated += int(adm.any(0).sum())
+            near += int(close.any(0).sum())
+            same += int((close & (ep["turn"] < math.radians(45))).any(0).sum())
+        print(f"{gated} gated frames: {near} with an admissible frame truly within 1 m, {same} within 1 m and 45 deg")
     else:
         for k in (3, 10, 40):
             report(f"PU + sequence, recentred +-{k}", episodes, [seq(ep, ep["pu"]) for ep in episodes], recentre=k)
