@@ -1,7 +1,19 @@
 #!/usr/bin/env bash
-# Install esm_lit with its dev extras and run the default (non-slow) test suite.
-# torch is pinned here (a CPU wheel on machines that ship one locally; the CUDA build from PyPI elsewhere).
+# Build a fresh virtual environment (no system site packages), install esm_lit into it from pyproject.toml
+# alone, and run the default (non-slow) test suite inside it. A package installed by hand anywhere else cannot
+# hide a missing declaration: the environment is removed and made anew on every run (pip's download cache is
+# reused). torch is pinned here: a CPU wheel on machines that ship one locally, PyPI's default build elsewhere.
+#   ESM_LIT_TORCH=<version>   another torch
+#   ESM_LIT_TEST_VENV=<dir>   where the environment goes (default .venv-test)
+# Extra arguments go to pytest, e.g. `bash scripts/test.sh -m slow` or `bash scripts/test.sh tests/run`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python -m pip install -q "torch==${ESM_LIT_TORCH:-2.13.0}" -e ".[dev]"
-python -m pytest -m "not slow" -q "$@"
+venv="${ESM_LIT_TEST_VENV:-.venv-test}"
+python="${PYTHON:-python3}"
+rm -rf "$venv"
+"$python" -m venv "$venv"
+"$venv/bin/python" -m pip install -q --upgrade pip
+"$venv/bin/python" -m pip install -q "torch==${ESM_LIT_TORCH:-2.13.0}" -e ".[dev]"
+"$venv/bin/python" -m pip check
+export PATH="$PWD/$venv/bin:$PATH"   # `esm-lit` in subprocess tests is this environment's
+"$venv/bin/python" -m pytest -m "not slow" -q "$@"

@@ -8,6 +8,10 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 
+# The test-only model of tests/run (tiny_system.TinySystem) is a config target outside esm_lit: allow it, for this
+# process and the esm-lit subprocesses the tests start (read when esm_lit.run.safe_config is first imported).
+os.environ.setdefault("ESM_LIT_EXTRA_TARGETS", "tiny_system.TinySystem")
+
 
 def authors_fixture_dir() -> Path:
     """../shared/fixtures/authors beside the repo (or $ESM_LIT_AUTHORS_FIXTURES)."""

@@ -1,11 +1,13 @@
-# Weights & Biases, offline by default (WANDB_MODE=offline): the run lives in <run folder>/wandb/ and can be
-# uploaded later with `wandb sync <run folder>/wandb/offline-run-*`. The W&B run id is kept in
-# <run folder>/wandb_id.txt, so a resumed run (ckpt_path=last) continues the same W&B run.
+# Weights & Biases, offline by default (WANDB_MODE=offline): runs live in <run folder>/wandb/ and are uploaded later
+# with `wandb sync <run folder>/wandb/offline-run-*`. Every start is its own W&B run (W&B offline cannot resume a
+# run): a resumed run is a new offline run with the same name in the same group, ids listed in
+# <run folder>/wandb_ids.txt. name/group null: <experiment_name>/<run_name> (sweep jobs: .../<job number>, grouped
+# by the sweep; `esm-lit reproduce` groups its stages by pipeline). See esm_lit/run/wandb_runs.py.
 wandb:
   _target_: lightning.pytorch.loggers.WandbLogger
   project: esm_lit
-  name: ${experiment_name}/${run_name}
-  group: ${experiment_name}
+  name: null
+  group: null
   save_dir: ${paths.output_dir}
   offline: true
   id: null

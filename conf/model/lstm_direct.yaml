@@ -1,8 +1,9 @@
 # LSTM Direct (Table I baseline): the BVU's 2D-CNN encoder -> LSTM -> fully connected -> egocentric global map.
+# mapper / map_size / mapper_kwargs are null: they follow bvu_ckpt (built-in: small, 32, {} without one).
 defaults:
   - lstm_direct_schema
   - _self_
-mapper: small
+mapper: null
 image_size: ${data.image_size}
 bvu_ckpt: null
 hidden: 256

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import re
 
 import lightning as L
 import pytest
@@ -29,7 +30,7 @@ def _ckpt(system, path):
 
 
 @pytest.mark.slow
-def test_fig5_fig6_table1(dataset, tmp_path):
+def test_fig5_fig6_table1(dataset, tmp_path, capsys):
     from esm_lit.evaluation import fig5, fig6, table1
     from esm_lit.systems.bvu import BVUPerFrameSystem
     from esm_lit.systems.pu import PlaceUnitSystem
@@ -44,8 +45,16 @@ def test_fig5_fig6_table1(dataset, tmp_path):
     assert abs(chance[4] - 1 / 3) < 0.05  # uniform maps vs a mostly-empty GT: MSE of U(0,1) ~ 1/3 (paper .321)
     for f in ("fig5_maze.png", "fig5_table.csv", "fig5_table.md", "fig5_curves.csv"):
         assert (tmp_path / "f5" / f).is_file()
+    capsys.readouterr()
     out6 = fig6.run(dataset, tmp_path / "f6", pu_ckpt=pu, recent_window=40, bow_words=32,
                     vocab_path=tmp_path / "f6" / "vocab.npz")
+    err = capsys.readouterr().err  # progress: one plain line per method and episode (stderr is not a terminal)
+    n_ep = len(fig6.digit_episodes(dataset, "test"))
+    for m in ("PU", "BoW", "pixelwise", "chance"):
+        for e in range(1, n_ep + 1):
+            assert re.search(rf"^fig6: {m} {e}/{n_ep} episodes, \d+ frames, \d+ s$", err, re.M), (m, e, err)
+    assert "fig6: BoW vocabulary: 32 words learned" in err and re.search(r"^fig6: done, 8 rows", err, re.M)
+    assert "\r" not in err and "\x1b" not in err
     methods = ["PU", "BoW", "pixelwise", "chance"]
     assert [r[0] for r in out6["table"]] == methods + [m + " + sequence" for m in methods]
     assert [r[1] for r in out6["table"]] == ["view"] * 4 + ["sequence 20 x 0.15 m"] * 4
@@ -62,8 +71,17 @@ def test_fig5_fig6_table1(dataset, tmp_path):
 
     lstm = _ckpt(LSTMDirectSystem(mapper="small", hidden=32, out_size=16, global_extent=15.36), tmp_path / "l.ckpt")
     cnn3d = _ckpt(CNN3DDirectSystem(n_frames=4, out_size=16, global_extent=15.36), tmp_path / "c.ckpt")  # cap 46
+    capsys.readouterr()
     out1 = table1.run(dataset, tmp_path / "t1", bvu, pu_ckpt=pu, lstm_ckpt=lstm, cnn3d_ckpt=cnn3d,
                       t_values=(32, 64), memory_size=64, recent_window=40, max_episodes=1)
+    err = capsys.readouterr().err
+    for m in ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU", "HDU+BVU (true egomotion)"):
+        assert re.search(rf"^table1: {re.escape(m)} 1/1 episodes, \d+ steps, \d+ s$", err, re.M), (m, err)
+    assert "\r" not in err and "\x1b" not in err
+    quiet = table1.run(dataset, tmp_path / "t1q", bvu, t_values=(32,), memory_size=64, max_episodes=1,
+                       progress=False)
+    assert [r[1] for r in quiet["table"]] == ["HDU+BVU", "HDU+BVU (true egomotion)"]
+    assert "table1:" not in capsys.readouterr().err
     assert [(r[0], r[1]) for r in out1["table"]] == [
         (t, m) for t in (32, 64) for m in ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU",
                                             "HDU+BVU+PU+GU (registration)", "HDU+BVU+PU+GU (pose graph)",

@@ -6,9 +6,10 @@ import functools
 import pytest
 import torch
 
-from esm_lit.metrics import (BinnedMapMutualInformation, LoopClosurePR, MapCurves, MapMSE, aggregate_values,
-                             authors_pr_curve, binned_map_mutual_information, loop_closure_pr, loop_closure_scores,
-                             map_correlation, map_curves, map_mse, map_mutual_information, occupancy_metrics, roc_auc)
+from esm_lit.metrics import (BinnedMapMutualInformation, LoopClosurePR, MapCorrelation, MapCurves, MapMSE,
+                             MapMutualInformation, OccupancyMapMetrics, aggregate_values, authors_pr_curve,
+                             binned_map_mutual_information, loop_closure_pr, loop_closure_scores, map_correlation,
+                             map_curves, map_mse, map_mutual_information, mat2gray, occupancy_metrics, roc_auc)
 
 MAP_FUNCTIONS = [map_mse, map_correlation, map_mutual_information, binned_map_mutual_information,
                  functools.partial(occupancy_metrics, cell_size=0.5)]
@@ -122,3 +123,47 @@ def test_aggregate_values_refuses_empty_and_inf():
         aggregate_values(torch.zeros(0, 3))
     with pytest.raises(ValueError, match="Inf"):
         aggregate_values(torch.tensor([1.0, float("inf")]))
+
+
+def _overflowing(index=1):
+    """(2, 8, 8) float64 maps whose map ``index`` holds 1e308 and -1e308: finite values, range max - min = inf."""
+    x = GOOD.clone().to(torch.float64)
+    x[index, 0, 0], x[index, 3, 5] = 1e308, -1e308
+    return x
+
+
+MAP_CLASSES = [MapMSE, MapCorrelation, MapMutualInformation, BinnedMapMutualInformation,
+               functools.partial(OccupancyMapMetrics, cell_size=0.5)]
+
+
+@pytest.mark.parametrize("fn", MAP_FUNCTIONS)
+@pytest.mark.parametrize("side", ["preds", "target"])
+def test_a_value_range_that_overflows_float64_is_refused_not_nan(fn, side):
+    assert torch.isinf(_overflowing().amax() - _overflowing().amin())  # the premise: finite values, infinite range
+    bad = {"preds": _overflowing(), "target": GOOD.to(torch.float64)}
+    if side == "target":
+        bad = {"preds": GOOD.to(torch.float64), "target": _overflowing()}
+    with pytest.raises(ValueError, match=rf"{side}: the value range of 1 map\(s\) overflows float64.*index 1"):
+        fn(bad["preds"], bad["target"])
+
+
+@pytest.mark.parametrize("cls", MAP_CLASSES)
+def test_metric_classes_refuse_an_overflowing_range_and_keep_nothing(cls):
+    m = cls()
+    with pytest.raises(ValueError, match="overflows float64"):
+        m.update(_overflowing(), GOOD.to(torch.float64))
+    m.update(GOOD, GOOD)
+    assert int(m.compute()["count"]) == 2  # only the good batch was accumulated
+
+
+def test_mat2gray_and_curves_refuse_an_overflowing_range():
+    with pytest.raises(ValueError, match=r"x: the value range of 1 map\(s\) overflows float64"):
+        mat2gray(_overflowing())
+    mask = torch.ones(2, 8, 8, dtype=torch.bool)
+    mask[1, 0, 0] = False  # the 1e308 cell is masked out: the valid range is finite and scales normally
+    out = mat2gray(_overflowing(), mask)
+    assert bool(torch.isfinite(out).all()) and float(out[1].max()) == 1.0
+    with pytest.raises(ValueError, match="preds: the value range"):
+        map_curves(_overflowing()[:, None], GOOD, cell_size=0.5)
+    with pytest.raises(ValueError, match="matrix: the value range"):
+        loop_closure_scores(torch.tensor([[0.0, 1e308], [-1e308, 0.0]], dtype=torch.float64))

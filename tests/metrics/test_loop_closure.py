@@ -3,14 +3,15 @@ vs a NumPy re-statement of it."""
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
 import torch
 from sklearn.metrics import average_precision_score, precision_recall_curve, roc_auc_score
 
-from esm_lit.metrics import (LoopClosurePR, admissible_pairs, authors_pr_curve, average_precision, hazen_quantile,
-                             loop_closure_labels, loop_closure_pr, loop_closure_scores, pr_curve,
+from esm_lit.metrics import (LoopClosurePR, admissible_pairs, authors_pr_curve, authors_thresholds, average_precision,
+                             hazen_quantile, loop_closure_labels, loop_closure_pr, loop_closure_scores, pr_curve,
                              precision_at_full_recall, recall_at_full_precision, roc_auc)
 
 
@@ -45,22 +46,32 @@ def test_recall_at_full_precision_is_zero_when_a_negative_scores_highest():
     assert float(precision_at_full_recall(s, y)) == pytest.approx(2 / 3)
 
 
+def _hazen_exact(x: np.ndarray, k: int, n_t: int) -> Fraction:
+    """MATLAB / Hazen quantile of x at p = k / n_t in exact rational arithmetic: position N p - 1/2 (0-based),
+    clamped to [0, N - 1], linear between the neighbouring order statistics."""
+    xs = sorted(Fraction(float(v)) for v in x)
+    n = len(xs)
+    pos = min(max(Fraction(n * k, n_t) - Fraction(1, 2), Fraction(0)), Fraction(n - 1))
+    lo = math.floor(pos)
+    return xs[lo] + (pos - lo) * (xs[min(lo + 1, n - 1)] - xs[lo])
+
+
 def _authors_numpy(scores: np.ndarray, labels: np.ndarray):
-    """The authors' protocol (authors_code.md §5.3) restated with NumPy."""
+    """The authors' protocol (authors_code.md §5.3) restated with NumPy, thresholds from the exact quantiles."""
     n_t = min(np.unique(scores).size, 100)
-    th = np.concatenate([[scores.min()], np.quantile(scores, np.arange(1, n_t) / n_t, method="hazen")])
+    th = np.array([scores.min()] + [float(_hazen_exact(scores, k, n_t)) for k in range(1, n_t)])
     th = np.unique(th)[::-1]
     pred = scores[None, :] >= th[:, None]
     tp = (pred & labels[None, :]).sum(1)
     return th, tp / pred.sum(1), tp / labels.sum()
 
 
-@pytest.mark.parametrize("seed, n, ties", [(3, 300, False), (4, 80, True), (5, 500, False)])
+@pytest.mark.parametrize("seed, n, ties", [(3, 300, False), (4, 80, True), (5, 500, False), (6, 150, False)])
 def test_authors_protocol_matches_numpy_restatement(seed, n, ties):
     s, y = _scores_labels(seed, n=n, ties=ties)
     th, p, r = authors_pr_curve(s, y)
     wth, wp, wr = _authors_numpy(s.numpy(), y.numpy())
-    np.testing.assert_allclose(th.numpy(), wth, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(th.numpy(), wth)
     np.testing.assert_array_equal(p.numpy(), wp)
     np.testing.assert_array_equal(r.numpy(), wr)
     assert th.numel() <= 100
@@ -74,6 +85,54 @@ def test_hazen_quantile_matches_numpy():
     p = torch.linspace(0, 1, 101, dtype=torch.float64)
     np.testing.assert_allclose(hazen_quantile(x, p).numpy(), np.quantile(x.numpy(), p.numpy(), method="hazen"),
                                rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("n, n_t, ties", [(150, 100, False), (21, 14, False), (500, 100, True), (97, 40, True),
+                                          (3, 3, False), (1, 1, False)])
+def test_hazen_quantile_from_integers_is_exact(n, n_t, ties):
+    rng = np.random.default_rng(n)
+    x = rng.random(n) * 7 - 2
+    x = np.round(x, 1) if ties else x
+    k = np.arange(0, n_t + 1)
+    got = hazen_quantile(torch.tensor(x), torch.tensor(k), denominator=n_t).tolist()
+    want = [_hazen_exact(x, int(i), n_t) for i in k]
+    assert got == [float(w) for w in want]  # the exact value rounded once, bit for bit
+    on_sample = [g for g, w in zip(got, want) if w in {Fraction(float(v)) for v in x}]
+    assert all(g in set(x.tolist()) for g in on_sample)  # a quantile that is a sample is that sample
+
+
+def test_exact_quantile_points_keep_the_score_on_the_threshold():
+    """150 distinct scores, 100 thresholds: p = k / 100 with k odd falls on a score. The float position lands 1 ulp
+    above for some of them (which dropped that score from the frames predicted positive); the integer one does not."""
+    x = torch.arange(150, dtype=torch.float64) / 10
+    n_t = 100
+    on = [k for k in range(1, n_t) if Fraction(150 * k, n_t) - Fraction(1, 2) == int(150 * k / n_t - 0.5)]
+    assert len(on) == 50
+    exact = hazen_quantile(x, torch.tensor(on), denominator=n_t)
+    floats = hazen_quantile(x, torch.tensor(on, dtype=torch.float64) / n_t)
+    want = torch.tensor([float(_hazen_exact(x.numpy(), k, n_t)) for k in on], dtype=torch.float64)
+    assert torch.equal(exact, want) and bool(torch.isin(exact, x).all())
+    assert bool((floats > want).any())  # the bug this guards against
+    th = authors_thresholds(x)
+    assert bool(torch.isin(want, th).all())
+    labels = torch.zeros(150, dtype=torch.bool)
+    labels[::7] = True
+    th, p, r = authors_pr_curve(x, labels)
+    for t, prec, rec in zip(th.tolist(), p.tolist(), r.tolist()):
+        chosen = x >= t  # every score on a threshold counts as predicted positive
+        assert prec == float(labels[chosen].double().mean()) and rec == float(labels[chosen].sum()) / 22
+
+
+def test_hazen_quantile_refuses_bad_numerators():
+    x = torch.arange(4.0)
+    with pytest.raises(ValueError, match="integer numerators"):
+        hazen_quantile(x, torch.tensor([0.5]), denominator=2)
+    with pytest.raises(ValueError, match="outside"):
+        hazen_quantile(x, torch.tensor([3]), denominator=2)
+    with pytest.raises(ValueError, match="denominator"):
+        hazen_quantile(x, torch.tensor([1]), denominator=0)
+    with pytest.raises(ValueError, match="empty"):
+        hazen_quantile(torch.zeros(0), torch.tensor([1]), denominator=2)
 
 
 def _brute_scores(d, poses, kind, window, radius):

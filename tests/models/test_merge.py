@@ -82,3 +82,47 @@ def test_bad_merge_input():
         GatedMerge()(torch.zeros(1, 4, 4), torch.zeros(1, 4, 4))
     with pytest.raises(ValueError, match="lam"):
         TanhMerge(lam=1.5)
+
+
+def test_gated_lambda_is_eq2_mix_at_equal_confidence():
+    """C' = c: m_t = lam * sigmoid(m') + (1 - lam) * S(m_{t-1}), the convex mix inside Eq. 2's tanh."""
+    prev_m, logit = 0.2, 1.5
+    v = 1 / (1 + math.exp(-logit))
+    c = math.log1p(math.exp(0.3))  # softplus of the confidence logit
+    state = torch.tensor([[[[prev_m]], [[c]]]], dtype=torch.float64)
+    for lam in (0.1, 0.5, 0.9):
+        out = GatedMerge(lam=lam, eps=0.0)(state, torch.full((1, 1, 1), logit, dtype=torch.float64),
+                                           torch.full((1, 1, 1), 0.3, dtype=torch.float64))
+        assert out[0, 0, 0, 0].item() == pytest.approx(lam * v + (1 - lam) * prev_m, rel=1e-6)  # lam in float32
+        assert out[0, 1, 0, 0].item() == pytest.approx(2 * c, rel=1e-12)  # confidence accumulates as before
+
+
+def test_gated_lambda_changes_the_update_but_not_the_first_observation():
+    torch.manual_seed(0)
+    prev = torch.stack([torch.rand(2, 8, 8), 2 * torch.rand(2, 8, 8)], dim=1)
+    val, conf = torch.randn(2, 8, 8), torch.randn(2, 8, 8)
+    lo, hi = GatedMerge(lam=0.2), GatedMerge(lam=0.8)
+    assert (lo(prev, val, conf)[:, 0] - hi(prev, val, conf)[:, 0]).abs().max() > 0.05
+    for m in (lo, hi):  # sigmoid(m') up to eps / (2 lam c)
+        torch.testing.assert_close(m.single(val, conf), torch.sigmoid(val), atol=1e-4, rtol=0)
+    assert GatedMerge().lam.item() == pytest.approx(0.5) and GatedMerge(lam=None).lam.item() == pytest.approx(0.5)
+    assert "lam_logit" in GatedMerge().state_dict()  # travels with the weights, as TanhMerge's
+
+
+def test_gated_learned_lambda_gets_gradient():
+    merge = GatedMerge(lam=0.3, learn_lam=True)
+    prev = torch.stack([torch.rand(2, 4, 4), torch.ones(2, 4, 4)], dim=1)
+    merge(prev, torch.randn(2, 4, 4), torch.randn(2, 4, 4))[:, 0].sum().backward()
+    assert merge.lam_logit.grad is not None and merge.lam_logit.grad != 0
+    assert merge.lam.item() == pytest.approx(0.3)
+
+
+def test_merge_settings_it_does_not_take_fail_naming_the_key():
+    with pytest.raises(ValueError, match=r"merge='clamp' does not take \['lam'\]"):
+        build_merge("clamp", lam=0.3)
+    with pytest.raises(ValueError, match=r"merge='gated' does not take \['value_activation'\]"):
+        build_merge("gated", value_activation="relu")
+    for bad in (0.0, 1.0, 1.5):
+        with pytest.raises(ValueError, match="lam="):
+            GatedMerge(lam=bad)
+    assert TanhMerge(lam=None).lam.item() == pytest.approx(0.5)

@@ -68,7 +68,8 @@ def test_report_lists_stages_figures_tables_and_paper_numbers(tmp_path):
     path = write_report(ctx)
     html = path.with_suffix(".html").read_text()
     assert "<img alt='fig5_maze' src='eval/fig5_mazes/fig5_maze.png'>" in html
-    assert html.count("<table>") == 3  # stages, paper, ours and "<td>0.0123</td>" in html
+    assert html.count("<table>") == 4  # stages, results at a glance, paper, ours
+    assert "<td>0.0123</td>" in html
 
 
 def test_markdown_to_html_escapes_text():
@@ -89,7 +90,8 @@ def test_evaluate_checks_keys_against_the_evaluation(capsys):
 
 @pytest.mark.slow
 def test_smoke_pipeline_end_to_end_and_resume(tmp_path):
-    """Every stage of the pipeline on tiny data (preset smoke), then a rerun that skips them all."""
+    """Every stage of the pipeline on tiny data (preset smoke), sweeps included, then a rerun that skips them
+    all."""
     out = tmp_path / "r"
     rc = main(["reproduce", "preset=smoke", f"out_dir={out}", "logger=csv", "workers=1"])
     states = json.loads((out / "stages.json").read_text())
@@ -97,6 +99,17 @@ def test_smoke_pipeline_end_to_end_and_resume(tmp_path):
     assert rc == 0 and not bad, bad
     md = (out / "report.md").read_text()
     assert "## " in md and ".png)" in md
+    # the sweep stages: tables and plots, and every swept value moves its objective
+    import csv
+    for name in ("lambda", "masks"):
+        for f in ("table.csv", "table.md", f"{name}.png"):
+            assert (out / "sweeps" / name / f).is_file(), (name, f)
+    lam = list(csv.DictReader((out / "sweeps" / "lambda" / "table.csv").open()))
+    assert len({r["val/map_cor"] for r in lam}) == len(lam) == 2
+    masks = list(csv.DictReader((out / "sweeps" / "masks" / "table.csv").open()))
+    assert len(masks) == 4 and all(r["status"] == "ok" for r in masks)
+    assert len({r["val/lc_ap"] for r in masks}) > 1
+    assert "## Sweeps" in md and "sweeps/masks/masks.png" in md and "Figure 5, indoor, t = 32 | BVU" in md
     rows = {(r[0], r[1]): r for r in states["eval_table1"]["result"]["table"]}
     for t in (64, 160):  # the smoke data stores the GT seen by both steps: no fallback note
         assert {"HDU+BVU", "HDU+BVU+PU+GU", "HDU+BVU+PU+GU (fine-tuned)", "HDU+BVU+PU+GU (registration)",

@@ -60,3 +60,23 @@ def test_training_step_and_weights_only_checkpoint(tmp_path):
     tr.save_checkpoint(path)
     again = CorrectorSystem.load_from_checkpoint(path, weights_only=True)
     assert all(torch.equal(a, b) for a, b in zip(again.parameters(), sys.parameters()))
+
+
+def test_validation_logs_paper_map_metrics_of_corrected_and_uncorrected_maps(tmp_path):
+    """Noise-free samples: the uncorrected map is the target (MSE 0, Cor 1); the corrected map's metrics are the
+    paper metrics of the corrector's output on the same samples (validation batch 0's generator)."""
+    from esm_lit.metrics import map_correlation, map_mse, map_mutual_information
+
+    torch.manual_seed(0)
+    sys = CorrectorSystem(**SET, noise=0.0, rotate=False, scale_range=(1.0, 1.0))
+    ep = {k: v[0] for k, v in _loop_episode().items()}
+    got = trainer(tmp_path).validate(sys, DataLoader([ep], batch_size=1), verbose=False)[0]
+    assert got["val/map_mse_uncorrected"] == pytest.approx(0.0, abs=1e-12)
+    assert got["val/map_cor_uncorrected"] == pytest.approx(1.0, abs=1e-9)
+    s = sys.make_samples({k: v[None] for k, v in ep.items()}, torch.Generator().manual_seed(10_007))
+    sys.eval()
+    with torch.no_grad():
+        pred = sys(s["anchor"], s["recalled"], s["history"])
+    for key, fn in (("map_mse", map_mse), ("map_cor", map_correlation), ("map_mi", map_mutual_information)):
+        assert got[f"val/{key}"] == pytest.approx(float(fn(pred, s["target"])), abs=1e-6), key
+    assert got["val/map_count"] == s["target"].shape[0]

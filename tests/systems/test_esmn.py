@@ -83,7 +83,7 @@ def test_parts_load_from_pretraining_checkpoints_strictly(tmp_path):
     torch.save(sd, tmp_path / "broken.ckpt")
     with pytest.raises(KeyError, match=r"bvu\.mapper\.to_plan\.1\.weight"):
         ESMNSystem(**SMALL, bvu_ckpt=str(tmp_path / "broken.ckpt"))
-    with pytest.raises(KeyError, match="no state-dict keys start with 'net.'"):
+    with pytest.raises(ValueError, match="bvu.ckpt: not a PlaceUnitSystem checkpoint"):
         ESMNSystem(**SMALL, pu_ckpt=str(path))  # a BVU checkpoint holds no place net
 
 
@@ -105,8 +105,10 @@ def test_validation_reports_global_metrics(tmp_path):
     _, sample = _episode(T=10, seed=2)
     sys = ESMNSystem(**SMALL)
     out = trainer(tmp_path).validate(sys, _loader(sample), verbose=False)[0]
-    assert {"val/global_mse", "val/global_corr", "val/loop_closures"} <= set(out)
-    assert 0.0 <= out["val/global_mse"] <= 1.0
+    assert {"val/global_map_mse", "val/global_map_cor", "val/global_map_mi", "val/lc_ap", "val/loop_closures"} \
+        <= set(out)
+    assert not {"val/global_mse", "val/global_corr"} & set(out)  # the raw metrics are gone
+    assert 0.0 <= out["val/global_map_mse"] <= 1.0
 
 
 def test_bad_settings_name_the_key():

@@ -85,7 +85,8 @@ def test_lstm_direct_encoder_initialises_from_a_bvu_checkpoint(tmp_path):
     bvu = BVUPerFrameSystem(mapper="small", image_size=16, map_size=16, map_extent=3.84,
                             mapper_kwargs={"width": 4, "hidden": 16})
     path = tmp_path / "bvu.ckpt"
-    torch.save({"state_dict": {f"bvu.{k}": v for k, v in bvu.bvu.state_dict().items()}}, path)
+    torch.save({"state_dict": {f"bvu.{k}": v for k, v in bvu.bvu.state_dict().items()},
+                "hyper_parameters": dict(bvu.hparams)}, path)
     sys = LSTMDirectSystem(**LSTM, bvu_ckpt=str(path))
     for k, v in bvu.bvu.mapper.encoder.state_dict().items():
         assert torch.equal(sys.net.encoder.state_dict()[k], v), k

@@ -75,7 +75,7 @@ class LongEpisodeDataConfig:
 class _BVUConfig:
     mapper: str = "small"            # paper | authors | small | biclassi
     merge: str = "tanh"              # tanh (paper Eq. 2) | clamp (authors) | gated
-    lam: float = 0.5                 # lambda of Eq. 2
+    lam: Optional[float] = None      # the merge's lambda (tanh, gated); null = its default 0.5; clamp refuses it
     image_size: int = 64
     map_size: int = 32               # N cells
     map_extent: float = 7.68         # metres spanned by the local map
@@ -134,20 +134,24 @@ class CorrectorConfig:
 
 @dataclass
 class ESMNConfig(_OptimConfig):
+    """Architecture keys default to None (an empty kwargs dict likewise): the value the part checkpoint
+    (bvu_ckpt / pu_ckpt / corrector_ckpt) was trained with, else ESMNSystem's built-in default; an explicit value
+    that disagrees with a checkpoint fails naming the key."""
+
     _target_: str = "esm_lit.systems.esmn.ESMNSystem"
-    mapper: str = "small"
-    merge: str = "tanh"
-    lam: float = 0.5                      # lambda of Eq. 2
-    image_size: int = 64
-    map_size: int = 32
-    map_extent: float = 7.68
-    state_upsample: int = 1
-    mapper_kwargs: dict[str, Any] = field(default_factory=dict)
-    merge_kwargs: dict[str, Any] = field(default_factory=dict)
-    place_net: str = "small"
-    pu_dim: int = 128
-    pu_kwargs: dict[str, Any] = field(default_factory=dict)
-    distance: str = "mse"
+    mapper: Optional[str] = None          # from bvu_ckpt (built-in: small)
+    merge: Optional[str] = None           # from bvu_ckpt (built-in: tanh)
+    lam: Optional[float] = None           # lambda of the merge; from bvu_ckpt (built-in 0.5), may be overridden
+    image_size: Optional[int] = None      # from bvu_ckpt / pu_ckpt (built-in 64); conf/model/esmn.yaml: data's
+    map_size: Optional[int] = None        # from bvu_ckpt (built-in 32)
+    map_extent: Optional[float] = None    # from bvu_ckpt (built-in 7.68 m)
+    state_upsample: Optional[int] = None  # from bvu_ckpt (built-in 1)
+    mapper_kwargs: dict[str, Any] = field(default_factory=dict)   # {} = from bvu_ckpt
+    merge_kwargs: dict[str, Any] = field(default_factory=dict)    # {} = from bvu_ckpt
+    place_net: Optional[str] = None       # from pu_ckpt (built-in small)
+    pu_dim: Optional[int] = None          # from pu_ckpt's dim (built-in 128)
+    pu_kwargs: dict[str, Any] = field(default_factory=dict)       # {} = pu_ckpt's net_kwargs
+    distance: Optional[str] = None        # from pu_ckpt (built-in mse)
     memory: str = "world"                 # GU memory kind
     memory_size: int = 500                # H = W of the GU memory, cells
     store_embeddings: bool = True
@@ -158,8 +162,8 @@ class ESMNConfig(_OptimConfig):
     sequence_length: int = 1              # views compared per loop-closure query (1: one view, the paper)
     sequence_step_m: float = 0.15         # progress between two views of a sequence, metres
     sequence_turn_m: float = 1.0          # progress per radian turned, metres
-    corrector: str = "none"              # none | 3dcnn (paper) | register (ViewRegistration) | posegraph (PoseGraph)
-    corrector_kwargs: dict[str, Any] = field(default_factory=dict)
+    corrector: Optional[str] = None       # none | 3dcnn (paper) | register | posegraph; null: 3dcnn with corrector_ckpt
+    corrector_kwargs: dict[str, Any] = field(default_factory=dict)  # {} = corrector_ckpt's width/depth
     history: int = 4
     history_every: int = 16
     correct_size: Optional[int] = 64      # memory window (cells) the corrector sees (None = the whole memory)
@@ -177,16 +181,19 @@ class ESMNConfig(_OptimConfig):
     egomotion: str = "measured"
     tbptt_k: int = 32
     grad_clip: float = 1.0
+    write_window: Optional[int] = None    # GU write window: central cells of the local map written per step (eq. 5's
+    #                                       mask R); null = the whole local map (the paper: w = h = map_size)
+    label_radius_m: float = 1.0           # val/test lc_ap: a recalled step within this many metres is a true closure
 
 
 # -------------------------------------------------------------------------------------------------------- paths
 @dataclass
 class LSTMDirectConfig(_OptimConfig):
     _target_: str = "esm_lit.systems.global_baselines.LSTMDirectSystem"
-    mapper: str = "small"                 # 2D-CNN encoder of this BVU mapper (paper | authors | small)
-    image_size: int = 64
-    map_size: int = 32
-    mapper_kwargs: dict[str, Any] = field(default_factory=dict)
+    mapper: Optional[str] = None          # 2D-CNN encoder of this BVU mapper (paper | authors | small); null: bvu_ckpt's
+    image_size: Optional[int] = None      # null: bvu_ckpt's (built-in 64)
+    map_size: Optional[int] = None        # null: bvu_ckpt's (built-in 32)
+    mapper_kwargs: dict[str, Any] = field(default_factory=dict)   # {} = bvu_ckpt's
     bvu_ckpt: Optional[str] = None        # BVU checkpoint to initialise the encoder from
     hidden: int = 256                     # LSTM width
     out_size: int = 64                    # G cells of the predicted egocentric global map
@@ -233,6 +240,8 @@ class RunConfig:
     test_after_fit: bool = False           # fit: also run trainer.test with the best checkpoint
     optimized_metric: Optional[str] = None  # metric returned to sweepers, e.g. val/loss
     optimized_mode: str = "min"            # min | max (best run in sweep tables)
+    sweep_metrics: Optional[list[str]] = None  # multi-objective sweeps: the metrics returned to the sweeper, in order
+    #                                            (e.g. [val/lc_ap, val/global_map_cor]); null: optimized_metric
     float32_matmul_precision: Optional[str] = None  # highest | high | medium (GPU speed-up)
     tags: list[str] = field(default_factory=list)
     data: Any = MISSING

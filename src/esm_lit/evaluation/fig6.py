@@ -45,6 +45,7 @@ import torch
 
 from esm_lit.episodes import episode_dirs, read_episode
 from esm_lit.evaluation._io import new_figure, save_figure, write_table
+from esm_lit.evaluation._progress import Progress
 from esm_lit.geometry import world_to_grid
 from esm_lit.metrics.loop_closure_pr import loop_closure_pr, pr_curve
 from esm_lit.metrics.loop_closure_scores import authors_similarity, loop_closure_labels, loop_closure_scores
@@ -53,7 +54,8 @@ from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M, best_matches
 from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
                                               PlaceUnitDescriber, SiftOptions, check_bow_encoding,
                                               similarity_matrix)
-from esm_lit.systems.sequence_matching import SequenceSpec, progress, sequence_similarity
+from esm_lit.systems.sequence_matching import SequenceSpec, sequence_similarity
+from esm_lit.systems.sequence_matching import progress as travelled
 
 COLUMNS = ["method", "matching", "average_precision", "precision_at_full_recall", "recall_at_full_precision", "roc_auc",
            "authors_pr_auc", "authors_precision_at_full_recall", "n_frames", "n_positive", "positive_rate"]
@@ -122,7 +124,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         bow_weighting: str = "tfidf", bow_pyramid: int = 0, bow_power: float = 0.5,
         bow_frames_per_episode: int = 64, train_root: str | Path | None = None,
         sequence_length: int = 20, sequence_step_m: float = 0.15, sequence_turn_m: float = 1.0,
-        protocol: str = "ours", loggers: Any = None) -> dict[str, Any]:
+        protocol: str = "ours", progress: bool = True, loggers: Any = None) -> dict[str, Any]:
     """Figure 6a/6c over the digit-world episodes of ``split`` (module docstring).
 
     BoW keys (``systems.place_describers``): the vocabulary (``bow_words`` k-means words over SIFT of
@@ -141,12 +143,16 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     radian turned; ``sequence_length=1``: single views only (the paper's comparison).
 
     ``protocol``: "ours" (above) or "authors" (the authors' scoring, module docstring; ``labels`` is then "place").
+
+    ``progress``: one line per method and episode on stderr ("fig6: PU 3/9 episodes, 41 s"; plain lines unless
+    stderr is a terminal); False: silent.
     """
     out_dir = Path(out_dir)
     if labels not in ("match", "place"):
         raise ValueError(f"labels={labels!r}: choose 'match' or 'place'")
     if protocol not in PROTOCOLS:
         raise ValueError(f"protocol={protocol!r}: choose one of {list(PROTOCOLS)}")
+    status = Progress("fig6", enabled=progress)
     seq = SequenceSpec.from_keys(sequence_length, sequence_step_m, sequence_turn_m)
     want = methods or ("PU", "BoW", "pixelwise", "chance")
     if "BoW" in want:  # settings checked before any work
@@ -157,8 +163,12 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     if pu_ckpt is not None:
         describers["PU"] = place_unit(pu_ckpt)
     if "BoW" in want:
+        cached = vocab_path is not None and Path(vocab_path).is_file()
+        if not cached:
+            status.note(f"BoW vocabulary: learning {bow_words} words on the {train_split!r} digit worlds")
         vocab = bow_vocabulary(train_root or root, train_split, bow_words, vocab_path,
                                frames_per_episode=bow_frames_per_episode, sift=sift)
+        status.note(f"BoW vocabulary: {vocab.size} words {'loaded' if cached else 'learned'}")
         describers["BoW"] = BoWDescriber(vocab, bow_weighting, bow_pyramid, bow_power)
     if "pixelwise" in want:
         describers["pixelwise"] = PixelwiseDescriber(32)
@@ -170,11 +180,12 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     matches: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     ys: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     episodes = []
-    for d in digit_episodes(root, split):
+    dirs = digit_episodes(root, split)
+    for e, d in enumerate(dirs):
         ep = read_episode(d, names=["frames", "pose", "pose_measured", "delta_measured", "global_free"], mmap=True)
         frames, pose = np.asarray(ep["frames"]), np.array(ep["pose"])  # a copy: torch needs writable memory
         measured = np.asarray(ep["pose_measured"])[:, :2]
-        prog = progress(np.asarray(ep["delta_measured"]), seq.turn_m)
+        prog = travelled(np.asarray(ep["delta_measured"]), seq.turn_m)
         place = loop_closure_labels(torch.from_numpy(pose), recent_window, label_radius_m).numpy()
         episodes.append((d, ep))
         for name, desc in describers.items():
@@ -196,6 +207,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
                 scores[key].append(s)
                 matches[key].append(m)
                 ys[key].append(y)
+            status.report(name, e + 1, len(dirs), "episodes", detail=f"{len(frames)} frames")
     rows, pooled, pooled_y = [], {}, {}
     fig = new_figure(4.6 * (1 + seq.enabled), 4.2)
     axes = [fig.add_subplot(1, 1 + seq.enabled, i + 1) for i in range(1 + seq.enabled)]
@@ -220,6 +232,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         for key, name in (("PU", "fig6a_examples"), ("PU" + SEQUENCE, "fig6a_examples_sequence")):
             if key in scores:
                 _examples(out_dir, episodes, scores[key], matches[key], ys[key], loggers, name=name)
+    status.done(f"done, {len(keys)} rows over {len(dirs)} episodes")
     return {"table": rows, "columns": COLUMNS, "scores": pooled, "labels": pooled_y}
 
 

@@ -40,6 +40,7 @@ import torch
 
 from data_modules.long_episodes import LongEpisodeDataModule
 from esm_lit.evaluation._io import new_figure, save_figure, write_table
+from esm_lit.evaluation._progress import Progress
 from esm_lit.evaluation.fig6 import place_unit
 from esm_lit.metrics import map_correlation as _mc, map_mse as _mm, map_mutual_information as _mi
 from esm_lit.models.corrector import MapCorrector
@@ -148,8 +149,12 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         correct_gap: int = 80, state_from_memory: bool = True, egomotion: str = "measured", gt: str = "seen",
         ceiling: bool = True, register: bool = True, register_gap: int = 20, register_kwargs: dict | None = None,
         posegraph: bool = True, posegraph_kwargs: dict | None = None, max_episodes: int | None = None,
-        loggers: Any = None) -> dict[str, Any]:
+        progress: bool = True, loggers: Any = None) -> dict[str, Any]:
+    """Table I + Figure 6b (module docstring). ``progress``: one line per model and episode on stderr
+    ("table1: HDU+BVU 1/3 episodes, 2001 steps, 95 s", and every 30 s within an episode; plain lines unless stderr
+    is a terminal); False: silent."""
     out_dir = Path(out_dir)
+    status = Progress("table1", enabled=progress)
     # `egomotion=true` on the command line arrives as a YAML boolean
     egomotion = check_choice(str(egomotion).lower(), ("measured", "true"), "egomotion")
     delta_key = "delta_measured" if egomotion == "measured" else "delta"
@@ -182,7 +187,12 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
     gt_notes: dict[int, str] = {}
     per = {}  # (t, model) -> list of (mse, cor, mi, closures)
     shown = {}
-    for e, batch in enumerate(dm.test_dataloader()):
+    loader = dm.test_dataloader()
+    try:
+        n_episodes = len(loader) if max_episodes is None else min(len(loader), int(max_episodes))
+    except TypeError:  # an iterable dataset: no total known
+        n_episodes = None if max_episodes is None else int(max_episodes)
+    for e, batch in enumerate(loader):
         if max_episodes is not None and e >= max_episodes:
             break
         T = batch["frames"].shape[1]
@@ -205,6 +215,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                                                      + [float("nan")])
                 if e == 0:
                     shown[(t, name)] = g.numpy()
+            status.report(name, e + 1, n_episodes, "episodes", detail=f"{T} steps")
         for name, (parts, h) in models.items():
             core = build_core(parts, h)
             core.reset(batch["pose"][0, 0].double().numpy())
@@ -217,6 +228,8 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                     per.setdefault((t, name), []).append(vals + [len(core.matches)])
                     if e == 0:
                         shown[(t, name)], shown[(t, "GT")] = g.numpy(), gt.numpy()
+                status.heartbeat(name, t, T, "steps", detail=f"episode {e + 1}/{n_episodes or '?'}")
+            status.report(name, e + 1, n_episodes, "episodes", detail=f"{T} steps")
     rows = []
     keys = sorted(set(per) | set(notes), key=lambda k: (k[0], ROW_ORDER.index(k[1])))
     for t, name in keys:
@@ -241,4 +254,5 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                 ax.set_title(f"{name}\nt={t}" if (t, name) in shown else f"{name}\nt={t}: t > capacity",
                              fontsize=8), ax.axis("off")
         save_figure(fig, out_dir, "fig6b_global_maps", loggers)
+    status.done(f"done, {len(rows)} rows")
     return {"table": rows, "columns": COLUMNS}

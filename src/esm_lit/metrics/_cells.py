@@ -14,7 +14,7 @@ def prepare_maps(
     """Check (B, H, W) map pairs and, if ``normalize``, apply per-map ``mat2gray`` (within the mask). float64 out."""
     preds, target, mask = check_maps(preds, target, mask, normalize=normalize)
     if normalize:
-        preds, target = mat2gray(preds, mask), mat2gray(target, mask)
+        preds, target = mat2gray(preds, mask, "preds"), mat2gray(target, mask, "target")
     return preds, target, mask
 
 

@@ -5,7 +5,7 @@ import torch
 from torch import Tensor
 
 
-def mat2gray(x: Tensor, mask: Tensor | None = None) -> Tensor:
+def mat2gray(x: Tensor, mask: Tensor | None = None, name: str = "x") -> Tensor:
     """Per-map min-max scaling to [0, 1] with MATLAB ``mat2gray`` semantics.
 
     x: (..., H, W) real; the min and max are taken over the last two dims (over the ``mask``-valid cells only when a
@@ -13,6 +13,8 @@ def mat2gray(x: Tensor, mask: Tensor | None = None) -> Tensor:
     min) is returned as ``clamp(x, 0, 1)``, which is what MATLAB's mat2gray does: it skips the scaling and clips
     to [0, 1]. So a constant 0 map stays 0, a constant 0.3 map stays 0.3, a constant 7 map becomes 1.
     Returns float64 of the same shape; cells outside the mask are set to 0.
+    ValueError (naming ``name`` and the first such map) when a map's range ``max - min`` overflows float64 (e.g.
+    values 1e308 and -1e308), where the scaling would silently give NaN.
     """
     x = x.to(torch.float64)
     if mask is None:
@@ -22,6 +24,13 @@ def mat2gray(x: Tensor, mask: Tensor | None = None) -> Tensor:
         lo = torch.where(mask, x, torch.inf).amin(dim=(-2, -1), keepdim=True)
         hi = torch.where(mask, x, -torch.inf).amax(dim=(-2, -1), keepdim=True)
     delta = hi - lo
+    overflow = torch.isinf(delta) & torch.isfinite(lo) & torch.isfinite(hi)
+    if bool(overflow.any()):
+        idx = torch.nonzero(overflow.flatten()).flatten()
+        first = int(idx[0])
+        raise ValueError(f"{name}: the value range of {idx.numel()} map(s) overflows float64 (e.g. flat map index "
+                         f"{first}: max {float(hi.flatten()[first]):.6g} - min {float(lo.flatten()[first]):.6g} = "
+                         f"inf); rescale the maps before scoring them")
     constant = delta == 0
     scaled = (x - lo) / torch.where(constant, torch.ones_like(delta), delta)
     out = torch.where(constant, x, scaled).clamp(0.0, 1.0)

@@ -1,11 +1,15 @@
 """The authors' loop-closure precision-recall protocol (FEX ``prec_rec`` as called in authors_code.md §5.3).
 
 thresholds = {min(score)} U {quantile(score, k / n_t), k = 1..n_t - 1} with n_t = min(#unique scores, 100) and
-MATLAB's ``quantile`` (= NumPy ``method="hazen"``), deduplicated and sorted descending; a frame is predicted positive
+MATLAB's ``quantile`` (= NumPy ``method="hazen"``; positions k / n_t computed exactly, so a threshold that falls
+on a score is that score), deduplicated and sorted descending; a frame is predicted positive
 when score >= threshold; precision = TP / #predicted, recall = TP / #positives. The curve is plotted as
 [0; recall] vs [1; precision] and its area is the trapezoidal AUC including that (0, 1) pseudo-point.
 """
 from __future__ import annotations
+
+import math
+from fractions import Fraction
 
 import torch
 from torch import Tensor
@@ -13,28 +17,55 @@ from torch import Tensor
 from esm_lit.metrics._checks import check_scores_labels, require_both_classes
 
 
-def hazen_quantile(x: Tensor, p: Tensor) -> Tensor:
+def hazen_quantile(x: Tensor, p: Tensor, denominator: int | None = None) -> Tensor:
     """Quantiles of x (N,) at probabilities p (K,) in [0, 1], MATLAB ``quantile`` / NumPy ``method="hazen"``.
 
     Piecewise-linear through the points ((i - 0.5) / N, x_(i)), constant beyond the first and last: (K,) float64.
+    With ``denominator`` (an int >= 1), p holds integer numerators and the probabilities are ``p / denominator``
+    exactly: the position ``N p - 1/2`` is then computed in integers, so a quantile that falls on a sample is that
+    sample, bit for bit (float positions can land 1 ulp above it), and the others are the exact interpolation,
+    rounded once.
 
     >>> p = torch.tensor([0.0, 0.25, 0.5, 0.6, 1.0], dtype=torch.float64)
     >>> hazen_quantile(torch.tensor([1.0, 2.0, 3.0, 4.0]), p).tolist()
     [1.0, 1.5, 2.5, 2.9, 4.0]
+    >>> x = torch.arange(21, dtype=torch.float64) / 10  # p = 9 / 14 falls on x_(14) = 1.3
+    >>> hazen_quantile(x, torch.tensor([9 / 14], dtype=torch.float64)).tolist()  # the float position: 1 ulp above
+    [1.3000000000000003]
+    >>> hazen_quantile(x, torch.tensor([9]), denominator=14).tolist()
+    [1.3]
     """
     xs = torch.sort(x.to(torch.float64)).values
     n = xs.numel()
-    pos = (n * p.to(torch.float64) - 0.5).clamp(0, n - 1)
-    lo = torch.floor(pos).long()
-    hi = (lo + 1).clamp(max=n - 1)
-    return xs[lo] + (pos - lo) * (xs[hi] - xs[lo])
+    if n == 0:
+        raise ValueError("hazen_quantile of an empty tensor")
+    if denominator is None:
+        pos = (n * p.to(torch.float64) - 0.5).clamp(0, n - 1)
+        lo = torch.floor(pos).long()
+        hi = (lo + 1).clamp(max=n - 1)
+        return xs[lo] + (pos - lo) * (xs[hi] - xs[lo])
+    if isinstance(denominator, bool) or not isinstance(denominator, int) or denominator < 1:
+        raise ValueError(f"denominator must be an int >= 1, got {denominator!r}")
+    if p.is_floating_point() or p.is_complex():
+        raise ValueError(f"with a denominator, p must hold integer numerators, got dtype {p.dtype}")
+    pos = []
+    for k in p.tolist():
+        if not 0 <= k <= denominator:
+            raise ValueError(f"probability {k}/{denominator} is outside [0, 1]")
+        pos.append(min(max(Fraction(2 * n * k - denominator, 2 * denominator), Fraction(0)), Fraction(n - 1)))
+    lo = [math.floor(q) for q in pos]  # position N k / d - 1/2, exactly
+    a = xs[torch.tensor(lo, dtype=torch.long, device=xs.device)].tolist()
+    b = xs[torch.tensor([min(i + 1, n - 1) for i in lo], dtype=torch.long, device=xs.device)].tolist()
+    out = [ai if q == i else float(Fraction(ai) + (q - i) * (Fraction(bi) - Fraction(ai)))
+           for q, i, ai, bi in zip(pos, lo, a, b)]
+    return torch.tensor(out, dtype=torch.float64, device=xs.device)
 
 
 def authors_thresholds(scores: Tensor, max_thresholds: int = 100) -> Tensor:
     """The authors' thresholds for scores (N,): (K,) float64, unique, descending, K <= max_thresholds."""
     n_t = min(int(torch.unique(scores).numel()), max_thresholds)
-    p = torch.arange(1, n_t, dtype=torch.float64) / n_t
-    th = torch.cat([scores.min().to(torch.float64).reshape(1), hazen_quantile(scores, p)])
+    th = torch.cat([scores.min().to(torch.float64).reshape(1),
+                    hazen_quantile(scores, torch.arange(1, n_t), denominator=n_t).to(scores.device)])
     return torch.unique(th).flip(0)
 
 

@@ -101,7 +101,8 @@ class LoopClosurePR(Metric):
     """Accumulates (score, label) pairs of query frames; ``compute()`` gives ``loop_closure_pr`` of all of them.
 
     ``update(scores, labels)``: scores (N,) real finite, labels (N,) binary (bool or 0/1).
-    States are concatenated across processes (order does not matter: every number is threshold-based).
+    States are concatenated across processes (order does not matter: every number is threshold-based); a process
+    that saw no data contributes nothing, and the result equals the one-process result on all the data.
 
     >>> m = LoopClosurePR()
     >>> m.update(torch.tensor([0.9, 0.8]), torch.tensor([1, 0]))
@@ -125,7 +126,19 @@ class LoopClosurePR(Metric):
         self.scores.append(scores)
         self.labels.append(labels.to(torch.float64))  # 0/1 floats: every backend can gather them
 
+    def sync(self, *args, **kwargs) -> None:
+        """As ``Metric.sync``; a process that saw no data first holds an empty float64 (0,) state, so that every
+        process gathers float64 (torchmetrics would fill the gap with the metric's default dtype, float32, and the
+        gather across float32 and float64 states fails)."""
+        for name in ("scores", "labels"):
+            state = getattr(self, name)
+            if isinstance(state, list) and not state:
+                state.append(torch.zeros(0, dtype=torch.float64, device=self.device))
+        super().sync(*args, **kwargs)
+
     def compute(self) -> dict[str, Tensor]:
-        if isinstance(self.scores, list) and not self.scores:  # after a DDP sync the state is one tensor
-            raise ValueError("LoopClosurePR.compute() before any update: no scores")
-        return _loop_closure_compute(dim_zero_cat(self.scores), dim_zero_cat(self.labels))
+        no_list = isinstance(self.scores, list) and not self.scores
+        scores = torch.zeros(0) if no_list else dim_zero_cat(self.scores)  # one tensor after a DDP sync
+        if scores.numel() == 0:
+            raise ValueError("LoopClosurePR.compute() before any update: no scores (on any process)")
+        return _loop_closure_compute(scores, dim_zero_cat(self.labels))

@@ -60,7 +60,7 @@ def authors_similarity(matrix: Tensor, kind: str = "distance") -> Tensor:
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
     check_finite(matrix, "matrix")
-    s = mat2gray(matrix)
+    s = mat2gray(matrix, name="matrix")
     return 1.0 - s if kind == "distance" else s
 
 

@@ -3,7 +3,8 @@
 The whole paper as one resumable pipeline. Each stage is a real ``esm-lit`` command run in-process (the same
 argv a user would type; the report lists them): generate the datasets -> pretrain the BVU mapper, the BiClassi
 baseline, the PU and the corrector -> train the recurrent BVU -> assemble and fine-tune ESMN -> evaluate Figures 4,
-5, 6 and Table I -> write ``report.md`` / ``report.html``. A stage whose result is on disk (``stages.json``) is
+5, 6 and Table I -> the λ and loop-closure mask sweeps (reproduce/sweeps.py) -> write ``report.md`` /
+``report.html``. A stage whose result is on disk (``stages.json``) is
 skipped on a re-run, so an interrupted reproduce resumes; ``force=NAME`` reruns one.
 """
 from __future__ import annotations
@@ -28,7 +29,7 @@ class Stage:
     """One pipeline stage: a name, the argv of the ``esm-lit`` command, and where its result lands."""
 
     name: str
-    kind: str                              # generate | fit | eval
+    kind: str                              # generate | fit | eval | sweep
     argv: Callable[["Context"], list[str]]  # built lazily: later stages read earlier stages' checkpoints
     needs: tuple[str, ...] = ()
 
@@ -82,8 +83,9 @@ def _fit(experiment: str, data: str, extra: Callable[[Context], list[str]] = lam
 
 
 def stages() -> list[Stage]:
-    """The pipeline in order. Evaluation stages come from esm_lit.reproduce.evaluations."""
+    """The pipeline in order. Evaluation stages come from esm_lit.reproduce.evaluations, sweeps from .sweeps."""
     from esm_lit.reproduce.evaluations import eval_stages
+    from esm_lit.reproduce.sweeps import sweep_stages
     train = [
         Stage("generate_maze", "generate", _gen("maze")),
         Stage("generate_indoor", "generate", _gen("indoor")),
@@ -104,7 +106,7 @@ def stages() -> list[Stage]:
             f"model.bvu_ckpt={c.ckpt('train_bvu')}"]), needs=("train_bvu", "generate_maze_long")),
         Stage("train_cnn3d_direct", "fit", _fit("train_cnn3d_direct", "maze_long"), needs=("generate_maze_long",)),
     ]
-    return train + eval_stages()
+    return train + eval_stages() + sweep_stages()
 
 
 def _git_commit() -> str:
@@ -134,6 +136,9 @@ def _run_stage(stage: Stage, ctx: Context) -> dict[str, Any]:
         result = {"root": out_dir}
     elif stage.kind == "eval":
         result = json.loads((Path(out_dir) / "result.json").read_text())
+    elif stage.kind == "sweep":
+        from esm_lit.reproduce.sweeps import summarize
+        result = summarize(stage.name[len("sweep_"):], ctx)
     else:
         experiment_name = next(a.split("=", 1)[1] for a in reversed(argv) if a.startswith("experiment_name="))
         path = ctx.logs / experiment_name / "reproduce" / "result.json"

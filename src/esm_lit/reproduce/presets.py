@@ -10,6 +10,41 @@ from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True)
+class SweepBudget:
+    """The sweep stages' grids and budgets (reproduce/sweeps.py).
+
+    lambda_values: ``model.lam`` grid; lambda_overrides: extra ``esm-lit fit`` overrides of each short train_bvu fit
+    (on top of the preset's train_bvu stage); radius_values (m) x recent_windows (steps): the loop-closure mask grid;
+    mask_overrides: extra ``esm-lit validate`` overrides (e.g. how many validation routes).
+    """
+
+    lambda_values: tuple[float, ...] = (0.25, 0.5, 0.75)
+    lambda_overrides: tuple[str, ...] = ()
+    radius_values: tuple[float, ...] = (1.5, 3.1622776601683795)
+    recent_windows: tuple[int, ...] = (40, 160)
+    mask_overrides: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        checks = (("lambda_values", lambda v: isinstance(v, (int, float)) and 0.0 < v < 1.0, "in (0, 1)"),
+                  ("radius_values", lambda v: isinstance(v, (int, float)) and v > 0, "> 0 (metres)"),
+                  ("recent_windows", lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0,
+                   "integers >= 0 (steps)"))
+        for key, ok, what in checks:
+            values = getattr(self, key)
+            if not values:
+                raise ValueError(f"SweepBudget.{key} is empty")
+            bad = [v for v in values if not ok(v)]
+            if bad:
+                raise ValueError(f"SweepBudget.{key}: {bad} must be {what}")
+            if len(set(values)) != len(values):
+                raise ValueError(f"SweepBudget.{key}: {list(values)} repeats a value")
+        for key in ("lambda_overrides", "mask_overrides"):
+            bad = [o for o in getattr(self, key) if not isinstance(o, str) or "=" not in o]
+            if bad:
+                raise ValueError(f"SweepBudget.{key}: {bad} are not key=value overrides")
+
+
+@dataclass(frozen=True)
 class ReproducePreset:
     """One preset. Dataset overrides go to ``esm-lit generate``; stage overrides to ``esm-lit fit``/``test``."""
 
@@ -22,6 +57,7 @@ class ReproducePreset:
     evals: dict[str, list[str]] = field(default_factory=dict)
     image_size: int = 64
     seed: int = 0
+    sweeps: SweepBudget = SweepBudget()
 
 
 _MAZES = "[maze1,maze2,maze3,maze4,maze5,maze6,maze7,maze8]"
@@ -54,6 +90,13 @@ QUICK = ReproducePreset(
         "train_lstm_direct": ["trainer.max_epochs=3", "model.mapper=small", "trainer.num_sanity_val_steps=0"],
         "train_cnn3d_direct": ["trainer.max_epochs=3", "trainer.num_sanity_val_steps=0"],
     },
+    # about 2 minutes on 2 CPU cores: 3 fits of 24 steps (batch 4) from the pretrained mapper, 4 validations on the
+    # one 1,600-step validation route
+    sweeps=SweepBudget(lambda_values=(0.25, 0.5, 0.75),
+                       lambda_overrides=("trainer.max_epochs=1", "data.batch_size=4",
+                                         "++trainer.limit_train_batches=24", "++trainer.limit_val_batches=8"),
+                       radius_values=(1.5, 3.1622776601683795), recent_windows=(40, 160),
+                       mask_overrides=("++trainer.limit_val_batches=1",)),
 )
 
 PAPER = ReproducePreset(
@@ -78,6 +121,8 @@ PAPER = ReproducePreset(
         "train_lstm_direct": ["trainer.max_epochs=30", "model.mapper=paper"],
         "train_cnn3d_direct": ["trainer.max_epochs=30"],
     },
+    sweeps=SweepBudget(lambda_values=(0.1, 0.3, 0.5, 0.7, 0.9), lambda_overrides=("trainer.max_epochs=2",),
+                       radius_values=(1.0, 2.0, 3.1622776601683795, 4.5, 6.0), recent_windows=(20, 40, 80, 160)),
 )
 
 #: A minute-scale run of every stage on tiny data, for the end-to-end test (numbers are meaningless).
@@ -110,6 +155,11 @@ SMOKE = ReproducePreset(
         "train_cnn3d_direct": ["trainer.max_epochs=1", "trainer.num_sanity_val_steps=0"],
     },
     evals={"table1": ["t_values=[64,160]"], "fig6": ["bow_words=16"]},
+    sweeps=SweepBudget(lambda_values=(0.25, 0.75),
+                       lambda_overrides=("trainer.max_epochs=1", "++trainer.limit_train_batches=2",
+                                         "++trainer.limit_val_batches=2"),
+                       radius_values=(1.0, 3.1622776601683795), recent_windows=(20, 80),
+                       mask_overrides=("++trainer.limit_val_batches=1",)),
 )
 
 PRESETS: dict[str, ReproducePreset] = {"quick": QUICK, "paper": PAPER, "smoke": SMOKE}

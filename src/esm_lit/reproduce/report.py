@@ -1,11 +1,14 @@
 """The report of ``esm-lit reproduce``: ``report.md`` and ``report.html`` beside the run's ``stages.json``.
 
-It lists every stage (the exact command, its time and status), then for each paper result the figures (PNG) and
-tables (Markdown/CSV) the evaluation wrote, our numbers beside the paper's, and the commit, seeds and budget.
+It lists every stage (the exact command, its time and status), then "Results at a glance": every result the
+pipeline produced (or failed to), one row per model, ours beside the paper's with a "falls short" mark on each
+metric where ours is worse; then for each paper result the figures (PNG) and tables (Markdown/CSV) the evaluation
+wrote, and "Sweeps": the λ and mask search tables and plots (reproduce/sweeps.py).
 """
 from __future__ import annotations
 
 import html
+import math
 import os
 import platform
 import re
@@ -28,6 +31,141 @@ PAPER_NUMBERS: dict[str, dict[str, Any]] = {
     "fig6": {"title": "Figure 6c, world 16 (authors' files): AUC-PR / precision at recall 1",
              "rows": [("ESMN", 0.995, 0.918, None), ("BoW", 0.952, 0.683, None), ("Pixelwise", 0.814, 0.156, None)]},
 }
+
+
+#: result -> (metrics of our table as (column, label, better), paper model for each of our models (None: none))
+_SUMMARY: dict[str, tuple[tuple[tuple[str, str, str], ...], dict[str, str | None]]] = {
+    "fig5": ((("mse", "MSE", "min"), ("cor", "Cor", "max"), ("mi", "MI", "max")),
+             {"BVU": "ESMN", "BiClassi": "BiClassi", "Chance": "Chance"}),
+    "table1": ((("mse", "MSE", "min"), ("cor", "Cor", "max"), ("mi", "MI", "max")),
+               {"3D-CNN": "3D-CNN", "LSTM Direct": "LSTM Direct", "HDU+BVU": "HDU+BVU", "HDU+BVU+PU+GU": "ESMN"}),
+    "fig6": ((("average_precision", "AP", "max"), ("precision_at_full_recall", "P@R=1", "max")),
+             {"PU": "ESMN", "BoW": "BoW", "pixelwise": "Pixelwise"}),
+}
+_SWEEP_TITLES = {"lambda": "λ search (train_bvu, objective: 32-step map correlation on validation)",
+                 "masks": "Loop-closure mask search (fine-tuned ESMN: radius x recent-visit window)"}
+#: reference rows: listed beside the paper's, never marked
+_REFERENCE = ("Chance", "chance")
+
+
+def _num(v: Any) -> float | None:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _short(ours: list[float | None], paper: tuple, metrics: tuple) -> list[str]:
+    """Labels of the metrics where ours is worse than the paper's (a missing/NaN value of ours counts as worse)."""
+    out = []
+    for o, p, (_, label, better) in zip(ours, paper, metrics):
+        if p is None:
+            continue
+        if o is None or (o > p if better == "min" else o < p):
+            out.append(label)
+    return out
+
+
+def _paper_rows(key: str) -> dict[str, tuple]:
+    return {r[0]: r[1:] for r in PAPER_NUMBERS.get(key, {}).get("rows", [])}
+
+
+def _summary_rows(name: str, res: dict[str, Any]) -> list[list[Any]]:
+    """[result, model, ours, paper, mark] for each model of one evaluation's table."""
+    kind = name.split("_")[0]
+    if kind not in _SUMMARY or not res.get("table") or not res.get("columns"):
+        return [[name, "(figure)", "see below", "—", "no paper number"]]
+    metrics, paper_model = _SUMMARY[kind]
+    cols = list(res["columns"])
+    idx = {c: i for i, c in enumerate(cols)}
+    out = []
+    for row in res["table"]:
+        model = str(row[idx["model"] if "model" in idx else idx["method"]])
+        if kind == "fig5":
+            if int(row[idx["t"]]) != 32:
+                continue
+            label, pkey = f"Figure 5, {name.split('_', 1)[1]}, t = 32", name
+        elif kind == "table1":
+            t = int(row[idx["t"]])
+            label, pkey = f"Table I, t = {t}", f"table1_{t}"
+        else:
+            label, pkey = f"Figure 6c, {row[idx['matching']]} matching", "fig6"
+        ours = [_num(row[idx[c]]) if c in idx else None for c, _, _ in metrics]
+        base = model.split(" + ")[0]  # fig6: "PU + sequence" -> PU
+        if kind == "table1" and base.startswith("HDU+BVU+PU+GU"):
+            base = "HDU+BVU+PU+GU"
+        pm = paper_model.get(base)
+        paper = _paper_rows(pkey).get(pm) if pm else None
+        ours_s = " / ".join("n/a" if v is None else f"{v:.3f}" for v in ours)
+        if paper is None:
+            out.append([label, model, ours_s, "—", "no paper number"])
+            continue
+        paper = tuple(paper[:len(metrics)])
+        if all(p is None for p in paper):
+            out.append([label, model, ours_s, f"— ({pm})", "no paper number"])
+            continue
+        paper_s = " / ".join("—" if v is None else f"{v:.3f}" for v in paper) + f" ({pm})"
+        if model in _REFERENCE:
+            mark = "reference"
+        else:
+            short = _short(ours, paper, metrics)
+            mark = ("**falls short**: " + ", ".join(short)) if short else "meets or beats"
+        out.append([label, model, ours_s, paper_s, mark])
+    return out
+
+
+def results_summary(ctx: Any) -> list[str]:
+    """The "Results at a glance" section: every evaluation and sweep stage, produced or not, one row per model."""
+    from esm_lit.reproduce.pipeline import stages as pipeline_stages
+    rows: list[list[Any]] = []
+    for st in pipeline_stages():
+        if st.kind not in ("eval", "sweep"):
+            continue
+        v = ctx.results.get(st.name)
+        name = st.name.split("_", 1)[1]
+        if not v or v.get("status") != "ok":
+            why = "not run yet" if not v else f"{v.get('status')}: {v.get('reason') or v.get('error', '')}"[:200]
+            rows.append([name, "—", f"**not produced** ({why})", "—", "—"])
+        elif st.kind == "sweep":
+            res = v.get("result", {})
+            best = res.get("best") or {}
+            rows.append([f"{name} search", "best", ", ".join(f"{k}={_fmt(x)}" for k, x in best.items()) or "—",
+                         "—", "no paper number"])
+        else:
+            rows += _summary_rows(name, v.get("result", {}))
+    header = ["result", "model", "ours (MSE / Cor / MI; Fig. 6: AP / P@R=1)", "paper (model)", "vs paper"]
+    return ["## Results at a glance", "",
+            "Every result this run produced, ours beside the paper's; **falls short** names each metric where ours "
+            "is worse (lower is better for MSE, higher for the rest). Fig. 6's paper numbers are AUC-PR / P@R=1 of "
+            "the authors' protocol (world 16).", "", _md_table(header, rows), ""]
+
+
+def sweeps_section(ctx: Any) -> list[str]:
+    """The "Sweeps" section: each sweep's table and plot (also for a failed sweep, when it left them)."""
+    from esm_lit.reproduce.sweeps import SWEEPS, out_dir
+    lines = ["## Sweeps", ""]
+    for name in SWEEPS:
+        v = ctx.results.get(f"sweep_{name}")
+        lines += [f"### {_SWEEP_TITLES.get(name, name)}", ""]
+        if not v:
+            lines += ["Not run yet.", ""]
+            continue
+        cmd = " ".join(v.get("argv", []))
+        if cmd:
+            lines += [f"`{cmd}`", ""]
+        if v.get("status") != "ok":
+            lines += [f"Status {v.get('status')}: {(v.get('reason') or v.get('error', ''))[:1000]}", ""]
+        folder = out_dir(ctx, name)
+        md, png = folder / "table.md", folder / f"{name}.png"
+        if md.is_file():  # its "### title" line becomes a bold caption under this sweep's heading
+            text = md.read_text().strip().splitlines()
+            if text and text[0].startswith("#"):
+                text[0] = f"**{text[0].lstrip('#').strip()}**"
+            lines += ["\n".join(text), ""]
+        if png.is_file():
+            lines += [f"![{name}]({os.path.relpath(png, ctx.out)})", ""]
+    return lines
 
 
 def _fmt(v: Any) -> str:
@@ -83,6 +221,7 @@ def build_markdown(ctx: Any) -> str:
     failed = {k: v for k, v in stages.items() if v.get("status") == "failed"}
     if failed:
         lines += ["### Failures", ""] + [f"- **{k}**: {v.get('error', '')[:2000]}" for k, v in failed.items()] + [""]
+    lines += results_summary(ctx)
     for name, v in stages.items():
         if v.get("status") != "ok" or not name.startswith("eval_"):
             continue
@@ -104,6 +243,7 @@ def build_markdown(ctx: Any) -> str:
         for png in pngs:
             rel = os.path.relpath(png, ctx.out)
             lines += [f"![{png.stem}]({rel})", ""]
+    lines += sweeps_section(ctx)
     return "\n".join(lines) + "\n"
 
 

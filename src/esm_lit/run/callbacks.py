@@ -19,8 +19,12 @@ class PeriodicLastCheckpoint(ModelCheckpoint):
                          every_n_train_steps=every_n_train_steps)
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        if not self._should_skip_saving_checkpoint(trainer):
-            self._save_last_checkpoint(trainer, self._monitor_candidates(trainer))
+        # Always, even when the step save just wrote last.ckpt at this global step: that one was taken mid-epoch,
+        # and resuming from it would replay the epoch's end (one extra epoch of steps on every re-run).
+        from lightning.pytorch.trainer.states import TrainerFn
+        if trainer.fast_dev_run or trainer.sanity_checking or trainer.state.fn != TrainerFn.FITTING:
+            return
+        self._save_last_checkpoint(trainer, self._monitor_candidates(trainer))
 
 
 class RNGStateCallback(Callback):

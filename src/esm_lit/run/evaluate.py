@@ -1,6 +1,8 @@
 """``run_validate``/``run_test``/``run_predict``: evaluate a checkpoint on a datamodule (eval.yaml).
 
-``ckpt_path``: a file, ``last``/``best`` of the run folder, or null (the freshly initialised model: baselines).
+``ckpt_path``: a file or ``last``/``best`` of the run folder; the model is built with the checkpoint's saved
+settings (``ckpt_settings``). Required for a model with trainable parameters; ``ckpt_path=untrained`` evaluates
+the freshly initialised model on purpose.
 Returns {"metrics", "ckpt", "run_dir"} (predict: also "predictions", the list trainer.predict returned, and
 the file they were saved to, ``<run folder>/predictions.pt``).
 """
@@ -12,33 +14,62 @@ import torch
 from omegaconf import DictConfig
 
 from esm_lit.run.fit import scalar_metrics, setup_run
-from esm_lit.run.instantiate import callbacks_from, datamodule_from, loggers_from, model_from, trainer_from
+from esm_lit.run.ckpt_settings import explicit_model_keys, model_node_for_checkpoint
+from esm_lit.run.instantiate import (accepted_keys, callbacks_from, check_config, datamodule_from, loggers_from,
+                                     model_from, target_class, trainer_from)
 from esm_lit.run.logging_utils import log_hyperparameters
-from esm_lit.run.run_dir import resolve_eval_ckpt, run_dir, write_result
+from esm_lit.run.run_dir import UNTRAINED, resolve_eval_ckpt, run_dir, write_result
+from esm_lit.run.safe_checkpoint import load_weights_only
+from esm_lit.run.wandb_runs import finish_wandb
 
 STAGES = ("validate", "test", "predict")
+
+
+def _explicit_model_keys() -> set[str]:
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        return explicit_model_keys(HydraConfig.get().overrides.task)
+    except ValueError:  # no HydraConfig: an in-process call, every model key counts as set
+        return {"*"}
 
 
 def run_eval(cfg: DictConfig, stage: str) -> dict[str, Any]:
     if stage not in STAGES:
         raise ValueError(f"task={stage!r}: choose one of {STAGES}")
+    check_config(cfg)
     folder = run_dir(cfg)
     ckpt = resolve_eval_ckpt(cfg, folder)
+    node = cfg.model
+    if ckpt is not None:
+        checkpoint = load_weights_only(ckpt)
+        explicit = _explicit_model_keys()
+        accepted = accepted_keys(cfg.model, "model")
+        node = model_node_for_checkpoint(cfg.model, ckpt, checkpoint, accepted,
+                                         accepted if "*" in explicit else explicit,
+                                         getattr(target_class(cfg.model, "model"), "EVAL_SETTINGS", ()))
     setup_run(cfg)
     datamodule = datamodule_from(cfg)
-    model = model_from(cfg)
-    trainer = trainer_from(cfg, callbacks_from(cfg), loggers_from(cfg, folder))
-    log_hyperparameters(trainer, cfg, model)
-    result: dict[str, Any] = {"task": stage, "ckpt": ckpt, "run_dir": str(folder), "status": "ok"}
-    if stage == "predict":
-        preds = trainer.predict(model, datamodule=datamodule, ckpt_path=ckpt)
-        path = folder / "predictions.pt"
-        if trainer.is_global_zero:
-            torch.save(preds, path)
-        result.update(predictions=preds, predictions_path=str(path), metrics={})
-    else:
-        getattr(trainer, stage)(model, datamodule=datamodule, ckpt_path=ckpt)
-        result["metrics"] = scalar_metrics(trainer)
+    model = model_from(cfg, node)
+    if ckpt is None and cfg.get("ckpt_path") != UNTRAINED and any(p.requires_grad for p in model.parameters()):
+        raise ValueError(f"ckpt_path is required for esm-lit {stage} of a trainable model "
+                         f"({cfg.model._target_}): give a checkpoint file or last/best of the run folder, or "
+                         f"ckpt_path={UNTRAINED} to evaluate the freshly initialised model")
+    loggers = loggers_from(cfg, folder)
+    try:
+        trainer = trainer_from(cfg, callbacks_from(cfg), loggers)
+        log_hyperparameters(trainer, cfg, model)
+        result: dict[str, Any] = {"task": stage, "ckpt": ckpt, "run_dir": str(folder), "status": "ok"}
+        if stage == "predict":
+            preds = trainer.predict(model, datamodule=datamodule, ckpt_path=ckpt)
+            path = folder / "predictions.pt"
+            if trainer.is_global_zero:
+                torch.save(preds, path)
+            result.update(predictions=preds, predictions_path=str(path), metrics={})
+        else:
+            getattr(trainer, stage)(model, datamodule=datamodule, ckpt_path=ckpt)
+            result["metrics"] = scalar_metrics(trainer)
+    finally:
+        finish_wandb(loggers)
     if trainer.is_global_zero:
         write_result(folder, {k: v for k, v in result.items() if k != "predictions"})
     return result

@@ -7,6 +7,8 @@ checkpoint, so an interrupted run ends with the same weights as an uninterrupted
 """
 from __future__ import annotations
 
+import json
+import sys
 from typing import Any
 
 import lightning as L
@@ -15,9 +17,13 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig
 
 from esm_lit.run.callbacks import PeriodicLastCheckpoint
-from esm_lit.run.instantiate import callbacks_from, datamodule_from, loggers_from, model_from, trainer_from
+from esm_lit.run.ckpt_settings import check_resume
+from esm_lit.run.instantiate import (callbacks_from, check_config, datamodule_from, loggers_from, model_from,
+                                     trainer_from)
 from esm_lit.run.logging_utils import log_hyperparameters
 from esm_lit.run.run_dir import last_checkpoint, resolve_fit_ckpt, run_dir, write_result
+from esm_lit.run.safe_checkpoint import load_weights_only
+from esm_lit.run.wandb_runs import finish_wandb
 
 
 def scalar_metrics(trainer: L.Trainer) -> dict[str, float]:
@@ -32,24 +38,42 @@ def setup_run(cfg: DictConfig) -> None:
 
 def run_fit(cfg: DictConfig) -> dict[str, Any]:
     """Train ``cfg`` (a composed train.yaml). Returns {"metrics", "best_ckpt", "last_ckpt", "run_dir",
-    "resumed_from"}; also written to ``<run folder>/result.json``. Config errors raise before any data is read."""
+    "resumed_from"}; also written to ``<run folder>/result.json``. Config errors raise before any data is read.
+
+    Resuming checks the checkpoint first: weights-only (``safe_checkpoint``) and trained with the same model and
+    data settings (``ckpt_settings.check_resume``). A run that is already finished (resuming trains no step) leaves
+    its ``result.json`` as it was and returns it."""
+    check_config(cfg)
     folder = run_dir(cfg)
     ckpt = resolve_fit_ckpt(cfg, folder)
+    checkpoint = load_weights_only(ckpt) if ckpt else None
     setup_run(cfg)
     datamodule = datamodule_from(cfg)
     model = model_from(cfg)
+    if checkpoint is not None:
+        check_resume(ckpt, checkpoint, dict(model.hparams), dict(getattr(datamodule, "hparams", {}) or {}))
     callbacks = callbacks_from(cfg)
     loggers = loggers_from(cfg, folder)
-    trainer = trainer_from(cfg, callbacks, loggers)
-    log_hyperparameters(trainer, cfg, model)
-    trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt)
-    metrics = scalar_metrics(trainer)
-    best = next((c.best_model_path for c in trainer.checkpoint_callbacks
-                 if isinstance(c, ModelCheckpoint) and not isinstance(c, PeriodicLastCheckpoint)
-                 and c.best_model_path), "")
-    if cfg.get("test_after_fit"):
-        trainer.test(model, datamodule=datamodule, ckpt_path=best or None)
-        metrics.update(scalar_metrics(trainer))
+    try:
+        trainer = trainer_from(cfg, callbacks, loggers)
+        log_hyperparameters(trainer, cfg, model)
+        trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt)
+        previous = folder / "result.json"
+        if checkpoint is not None and trainer.global_step == checkpoint.get("global_step") and previous.is_file():
+            old = json.loads(previous.read_text())
+            if old.get("task") == "fit" and old.get("status") == "ok":
+                print(f"esm-lit fit: {folder} is already finished at step {trainer.global_step}; result.json "
+                      f"kept as it was", file=sys.stderr)
+                return old
+        metrics = scalar_metrics(trainer)
+        best = next((c.best_model_path for c in trainer.checkpoint_callbacks
+                     if isinstance(c, ModelCheckpoint) and not isinstance(c, PeriodicLastCheckpoint)
+                     and c.best_model_path), "")
+        if cfg.get("test_after_fit"):
+            trainer.test(model, datamodule=datamodule, ckpt_path=best or None)
+            metrics.update(scalar_metrics(trainer))
+    finally:
+        finish_wandb(loggers)
     last = last_checkpoint(folder)
     result = {"task": "fit", "metrics": metrics, "best_ckpt": best or None,
               "last_ckpt": str(last) if last.is_file() else None, "run_dir": str(folder), "resumed_from": ckpt,

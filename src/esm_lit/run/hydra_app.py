@@ -21,6 +21,8 @@ from typing import Any, Callable
 
 from omegaconf import DictConfig, OmegaConf
 
+import esm_lit.run.safe_config  # noqa: F401  (reads ESM_LIT_EXTRA_TARGETS before a config's env_set can change it)
+
 #: overrides that must not reach the re-launched DDP ranks (they are replaced or would start a sweep there)
 _NOT_FOR_RANKS = ("hparams_search", "hydra.mode", "hydra/sweeper", "run_name", "ckpt_path", "resume", "task")
 
@@ -61,35 +63,53 @@ def _pin_argv_for_ranks(prog: str, subcommand: str, cfg: DictConfig, ckpt: str |
     return [prog, subcommand, *keep, *pinned]
 
 
+#: errors that are the user's (a bad setting, a missing or refused file, malformed data): one line, exit 2
+USER_ERRORS = (ValueError, FileNotFoundError, NotADirectoryError, PermissionError)
+
+
 def _job(subcommand: str, task: Callable[[DictConfig], dict[str, Any]], prog: str,
-         cfg: DictConfig) -> float | None:
+         cfg: DictConfig) -> float | list[float] | None:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
+    from esm_lit.run.checkpoint_io import CheckpointWriteError
+    from esm_lit.run.instantiate import check_config
     from esm_lit.run.run_dir import resolve_fit_ckpt, run_dir, write_result
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
     cfg.task = subcommand
     os.environ.setdefault("WANDB_MODE", "offline")
     try:
+        check_config(cfg)
         if "LOCAL_RANK" not in os.environ and "ESM_LIT_RANK_ARGV" not in os.environ:
             ckpt = resolve_fit_ckpt(cfg, run_dir(cfg)) if subcommand == "fit" else cfg.get("ckpt_path")
             sys.argv = _pin_argv_for_ranks(prog, subcommand, cfg, ckpt)
         result = task(cfg)
     except Exception as e:
         if not multirun:
+            if isinstance(e, USER_ERRORS + (CheckpointWriteError,)):
+                print(f"esm-lit {subcommand}: {e}", file=sys.stderr)
+                raise SystemExit(2 if isinstance(e, USER_ERRORS) else 1) from None
             raise
         traceback.print_exc()
         write_result(run_dir(cfg), {"task": subcommand, "status": "failed", "error": f"{type(e).__name__}: {e}",
                                     "metrics": {}})
-        return float("nan")
+        names = cfg.get("sweep_metrics")
+        return [float("nan")] * len(names) if names else float("nan")
+    return sweep_objective(cfg, result.get("metrics", {}))
+
+
+def sweep_objective(cfg: DictConfig, metrics: dict[str, float]) -> float | list[float] | None:
+    """What the job returns to Hydra's sweeper: the values of ``sweep_metrics`` (a list, for a multi-objective
+    search) when set, else the value of ``optimized_metric``; NaN for a missing or non-finite value."""
+    def value(name: str) -> float:
+        v = metrics.get(name)
+        return float(v) if v is not None and math.isfinite(v) else float("nan")
+    names = cfg.get("sweep_metrics")
+    if names:
+        return [value(n) for n in names]
     metric = cfg.get("optimized_metric")
-    if metric is None:
-        return None
-    value = result.get("metrics", {}).get(metric)
-    if value is None or not math.isfinite(value):
-        return float("nan")
-    return float(value)
+    return None if metric is None else value(metric)
 
 
 def hydra_run(subcommand: str, config_name: str, task: Callable[[DictConfig], dict[str, Any]],
@@ -102,9 +122,16 @@ def hydra_run(subcommand: str, config_name: str, task: Callable[[DictConfig], di
         print(_help(subcommand, config_name))
         return 0
     register_schemas()
+    argv = flags_first(argv)
     problem = _unknown_experiment(argv)
     if problem:
         print(f"esm-lit {subcommand}: {problem}", file=sys.stderr)
+        return 2
+    from esm_lit.run.safe_config import precheck
+    try:  # nothing that could run code gets to Hydra (its sweeper, launcher, logging, run folder) or the job
+        precheck(config_name, argv)
+    except ValueError as e:
+        print(f"esm-lit {subcommand}: {e}", file=sys.stderr)
         return 2
     saved = list(sys.argv)
     prog = saved[0]
@@ -124,6 +151,26 @@ def hydra_run(subcommand: str, config_name: str, task: Callable[[DictConfig], di
     finally:
         sys.argv = saved
     return 0
+
+
+def flags_first(argv: list[str]) -> list[str]:
+    """Hydra's own flags (``-m``, ``--multirun``, ``--cfg job`` ...) moved before the overrides, so
+    ``esm-lit fit experiment=X -m model.lam=a,b`` works as ``esm-lit fit -m experiment=X model.lam=a,b``."""
+    flags, rest, i = [], [], 0
+    takes_value = ("--cfg", "-c", "--package", "-p", "--info", "--config-path", "-cp", "--config-name", "-cn",
+                   "--config-dir", "-cd", "--experimental-rerun")
+    while i < len(argv):
+        a = argv[i]
+        if a.startswith("-"):  # an override never starts with "-" (deletions are "~key")
+            flags.append(a)
+            if a in takes_value and i + 1 < len(argv) and not argv[i + 1].startswith("-") and (
+                    a != "--info" or "=" not in argv[i + 1]):
+                flags.append(argv[i + 1])
+                i += 1
+        else:
+            rest.append(a)
+        i += 1
+    return flags + rest
 
 
 def _unknown_experiment(argv: list[str]) -> str | None:

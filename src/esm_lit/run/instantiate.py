@@ -13,7 +13,14 @@ import lightning as L
 from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 
-from esm_lit.run.run_dir import wandb_run_id
+from esm_lit.run.wandb_runs import wandb_identity
+
+
+def check_config(cfg: DictConfig) -> None:
+    """Refuse, before anything is built, a config that could run code (``_target_`` outside the allowlist anywhere
+    in the tree, call keys where they do not belong) or a run name that could leave the log folder."""
+    from esm_lit.run.safe_config import check_targets
+    check_targets(cfg)
 
 
 def target_class(node: DictConfig, key: str) -> type:
@@ -49,8 +56,15 @@ def datamodule_from(cfg: DictConfig) -> L.LightningDataModule:
     return checked_instantiate(cfg.data, "data")
 
 
-def model_from(cfg: DictConfig) -> L.LightningModule:
-    return checked_instantiate(cfg.model, "model")
+def model_from(cfg: DictConfig, node: DictConfig | None = None) -> L.LightningModule:
+    """The LightningModule of ``cfg.model`` (or of ``node``, the model node with a checkpoint's settings)."""
+    return checked_instantiate(cfg.model if node is None else node, "model")
+
+
+def accepted_keys(node: DictConfig, key: str) -> set[str]:
+    """The keyword names ``node._target_``'s __init__ takes."""
+    cls = target_class(node, key)
+    return {n for n in inspect.signature(cls.__init__).parameters if n != "self"}
 
 
 def callbacks_from(cfg: DictConfig) -> list[L.Callback]:
@@ -62,23 +76,36 @@ def callbacks_from(cfg: DictConfig) -> list[L.Callback]:
 
 
 def loggers_from(cfg: DictConfig, folder: Path) -> list[Any]:
-    """Loggers of ``cfg.logger``; a WandbLogger gets the run folder's stored run id (resume = same W&B run)."""
+    """Loggers of ``cfg.logger``. A WandbLogger gets a W&B run of its own for this run (or sweep job, or resumed
+    segment; see ``esm_lit.run.wandb_runs``), named and grouped so the segments of one run, the jobs of one sweep
+    and the stages of one pipeline sit together."""
     out = []
     for name, node in (cfg.get("logger") or {}).items():
         if node is None or "_target_" not in node:
             continue
         if node._target_.endswith("WandbLogger"):
-            node = OmegaConf.merge(node, {"id": node.get("id") or wandb_run_id(folder)})
+            node = OmegaConf.merge(node, wandb_identity(cfg, node, folder))
         out.append(checked_instantiate(node, f"logger.{name}"))
     return out
 
 
 def trainer_from(cfg: DictConfig, callbacks: list, loggers: list) -> L.Trainer:
-    """The Trainer of ``cfg.trainer``. Without loggers (``logger=none``) a LearningRateMonitor, which only writes to
-    loggers and refuses to run without one, is left out."""
+    """The Trainer of ``cfg.trainer``, writing checkpoints atomically and loading them weights-only
+    (``esm_lit.run.checkpoint_io``). Without loggers (``logger=none``) a LearningRateMonitor, which only writes to
+    loggers and refuses to run without one, is left out; with a resumable CSV logger, the callback that keeps its
+    rows exact across a resume is added."""
     from lightning.pytorch.callbacks import LearningRateMonitor
+
+    from esm_lit.run.checkpoint_io import AtomicCheckpointIO
+    from esm_lit.run.csv_logger import CSVRowsCallback, ResumableCSVLogger
 
     check_kwargs(cfg.trainer, "trainer")
     if not loggers:
         callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
-    return instantiate(cfg.trainer, callbacks=callbacks, logger=loggers if loggers else False, _convert_="all")
+    if any(isinstance(lg, ResumableCSVLogger) for lg in loggers):
+        callbacks = [*callbacks, CSVRowsCallback()]
+    plugins = list(cfg.trainer.get("plugins") or [])
+    if plugins:
+        raise ValueError("trainer.plugins: esm_lit sets the checkpoint plugin itself; other plugins are not supported")
+    return instantiate(cfg.trainer, callbacks=callbacks, logger=loggers if loggers else False,
+                       plugins=[AtomicCheckpointIO()], _convert_="all")

@@ -4,7 +4,7 @@
 
     <run folder>/checkpoints/last.ckpt   resume point (every N steps and every epoch)
     <run folder>/checkpoints/best-*.ckpt best by ``optimized_metric``
-    <run folder>/wandb_id.txt            the W&B run id, reused on resume
+    <run folder>/wandb_ids.txt           the W&B run id of each segment (one offline run per start)
     <run folder>/result.json             what run_fit/run_test returned (metrics, checkpoints, status)
     <run folder>/.hydra/                 the composed config and overrides
 """
@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import json
 import os
-import uuid
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
 
+from esm_lit.atomic import write_text_atomic
+
 LAST = "last.ckpt"
+UNTRAINED = "untrained"  # ckpt_path for evaluating a freshly initialised model on purpose
 
 
 def run_dir(cfg: DictConfig) -> Path:
@@ -55,7 +57,7 @@ def resolve_fit_ckpt(cfg: DictConfig, folder: Path) -> str | None:
 def resolve_eval_ckpt(cfg: DictConfig, folder: Path) -> str | None:
     """ckpt_path for validate/test/predict: a file, "last"/"best" of the run folder, or null (untrained model)."""
     ckpt = cfg.get("ckpt_path")
-    if ckpt in (None, "", "null"):
+    if ckpt in (None, "", "null", UNTRAINED):
         return None
     if ckpt == "last":
         return _existing(str(last_checkpoint(folder)), "ckpt_path=last")
@@ -72,22 +74,6 @@ def _existing(path: str, key: str = "ckpt_path") -> str:
     if not p.is_file():
         raise FileNotFoundError(f"{key}: checkpoint {p} does not exist")
     return str(p.resolve())
-
-
-def wandb_run_id(folder: Path) -> str:
-    """The W&B run id stored in ``<folder>/wandb_id.txt`` (created on first use), so resume continues the run."""
-    f = folder / "wandb_id.txt"
-    if f.is_file():
-        return f.read_text().strip()
-    rid = uuid.uuid4().hex[:12]
-    write_text_atomic(f, rid + "\n")
-    return rid
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def write_result(folder: Path, result: dict[str, Any]) -> Path:

@@ -18,7 +18,7 @@ import yaml
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from esm_lit.run.run_dir import write_text_atomic
+from esm_lit.atomic import write_text_atomic
 
 
 def collect_jobs(sweep_dir: Path) -> list[dict[str, Any]]:

@@ -5,9 +5,10 @@
 """
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
-from esm_lit.models import BVU, BiClassiMapper, ChanceMapper, biclassi_merge, build_mapper, build_merge
+from esm_lit.models import MERGES, BVU, BiClassiMapper, ChanceMapper, biclassi_merge, build_mapper, build_merge
 
 MAPPER_NAMES = ("paper", "authors", "small", "biclassi", "chance")
 #: the "small" mapper's widths, used for BiClassi too so the Fig. 5 comparison isolates the loss
@@ -29,8 +30,8 @@ def build_bvu(mapper: str = "small", merge: str = "tanh", image_size: int = 64, 
         gated = merge == "gated"
         net = build_mapper(mapper, image_size=image_size, map_size=map_size, confidence=gated, **mk)
         kw = dict(merge_kwargs or {})
-        if merge == "tanh":
-            kw.setdefault("lam", lam)
+        if merge in MERGES and "lam" in inspect.signature(MERGES[merge]).parameters:
+            kw.setdefault("lam", lam)  # every merge that takes a lambda gets it
         try:
             mrg = build_merge(merge, **kw)
         except ValueError as e:

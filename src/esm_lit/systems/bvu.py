@@ -11,6 +11,16 @@
 Batches follow the DataModule contract (data_modules/episode_windows.py): ``frames`` (B,T,3,S,S) in [-1, 1],
 ``delta`` (B,T,3), ``local_map``/``accum_map`` (B,T,N,N) in [0, 1]. Metric names are ``stage/name``.
 
+Metrics (epoch level, reduced across DDP ranks by torchmetrics / ``sync_dist``):
+
+* ``{stage}/loss`` (every stage);
+* ``val|test/map_mse``, ``/map_cor``, ``/map_mi``, ``/map_count``: the paper's Figure-5 metrics (``MapMSE``,
+  ``MapCorrelation``, ``MapMutualInformation``: per-map mat2gray, all cells, mean over windows) of the window's
+  final-step map against the GT accumulated over the window, the window unrolled through the BVU from an empty
+  state (``evaluation/fig5.py`` at t = T, e.g. 32; with T = 1 the per-frame map against the current-step GT);
+* ``{stage}/cell_mse_raw``, ``/cell_corr_raw``: un-normalised MSE and Pearson r over all cells of the final-step
+  maps of the stage's batches (of the per-frame maps for the per-frame system).
+
 Default merge: "gated" (merge.GatedMerge, a confidence-weighted running average). On the quick maze data, at the
 same budget, it was the only merge to beat BiClassi on MSE, Cor and MI of Fig. 5 (docs/results.md); the paper's
 "tanh" (lambda = 0.5) forgets cells that left the view and stays available as ``merge="tanh"``. The per-frame and
@@ -23,33 +33,120 @@ import torch
 import torch.nn.functional as F
 from torchmetrics import MeanSquaredError, MetricCollection, PearsonCorrCoef
 
+from esm_lit.metrics import MapCorrelation, MapMSE, MapMutualInformation
+from esm_lit.models.merge import DEFAULT_LAM, MERGES, GatedMerge, merge_uses_lam
 from esm_lit.systems._build import build_bvu
 from esm_lit.systems._optim import adam_with_schedule, check_choice, chunk_slices, manual_step
 from esm_lit.systems.checkpoints import load_prefixed
 
-def _map_metrics() -> MetricCollection:
+#: mappers that come with their own fixed merge (``build_bvu``): ``merge`` and ``lam`` are not used
+FIXED_MERGE_MAPPERS = ("biclassi", "chance")
+
+
+def _raw_metrics() -> MetricCollection:
     """Raw (un-normalised) cell MSE and Pearson correlation over all cells of the final-step maps."""
-    return MetricCollection({"mse": MeanSquaredError(), "corr": PearsonCorrCoef()})
+    return MetricCollection({"cell_mse_raw": MeanSquaredError(), "cell_corr_raw": PearsonCorrCoef()},
+                            compute_groups=False)
+
+
+def _mean_only(base: type) -> type:
+    """A PairMapMetric whose ``compute`` returns only the mean over maps (a 0-dim tensor Lightning can log)."""
+
+    class _Mean(base):
+        def compute(self):
+            return super().compute()[self.key]
+
+    _Mean.__name__ = _Mean.__qualname__ = f"{base.__name__}Mean"
+    return _Mean
+
+
+MapMSEMean, MapCorrelationMean, MapMutualInformationMean = (_mean_only(c) for c in
+                                                           (MapMSE, MapCorrelation, MapMutualInformation))
+
+
+class _MapCount(MapMSE):
+    """Number of maps a paper map metric has seen (all ranks)."""
+
+    def compute(self):
+        return super().compute()["count"]
+
+
+def paper_map_metrics() -> MetricCollection:
+    """The paper's map metrics as torchmetrics (``map_mse``, ``map_cor``, ``map_mi``, ``map_count``); update with
+    (B,N,N) predicted and GT maps, each map mat2gray-normalised over all its cells, as ``evaluation/fig5.py``."""
+    return MetricCollection({"map_mse": MapMSEMean(), "map_cor": MapCorrelationMean(),
+                             "map_mi": MapMutualInformationMean(), "map_count": _MapCount()}, compute_groups=False)
+
+
+def resolve_merge_settings(mapper: str, merge: str, lam: float | None,
+                           merge_kwargs: dict | None) -> tuple[float, dict]:
+    """(lam for ``build_bvu``, merge keywords) from the model settings; ValueError naming the ``model.`` key of a
+    setting the chosen merge does not use (e.g. ``model.lam`` with merge="clamp") or of two that disagree.
+
+    lam None: the merge's default (``DEFAULT_LAM``). Mappers with a fixed merge (``FIXED_MERGE_MAPPERS``) take
+    neither ``merge`` nor ``lam``.
+    """
+    kw = dict(merge_kwargs or {})
+    if mapper in FIXED_MERGE_MAPPERS:
+        return DEFAULT_LAM, kw
+    if merge not in MERGES:
+        raise ValueError(f"model.merge={merge!r}: choose one of {sorted(MERGES)}")
+    if not merge_uses_lam(merge):
+        if lam is not None:
+            raise ValueError(f"model.lam: merge={merge!r} does not use lam (leave model.lam unset/null, or choose "
+                             f"a merge with a lambda: {[m for m in MERGES if merge_uses_lam(m)]})")
+        if "lam" in kw:
+            raise ValueError(f"model.merge_kwargs.lam: merge={merge!r} does not use lam")
+        return DEFAULT_LAM, kw
+    if lam is not None and "lam" in kw and float(kw["lam"]) != float(lam):
+        raise ValueError(f"model.lam={lam} and model.merge_kwargs.lam={kw['lam']} disagree; give one")
+    value = float(kw.pop("lam", DEFAULT_LAM if lam is None else lam))
+    if not 0.0 < value < 1.0:
+        raise ValueError(f"model.lam={value} must lie in (0, 1)")
+    kw["lam"] = value
+    return value, kw
 
 
 class _BVUSystemBase(L.LightningModule):
     """Shared construction (the BVU from plain settings), metrics per stage and the optimizer."""
 
-    def __init__(self, mapper: str, merge: str, lam: float, image_size: int, map_size: int, map_extent: float,
-                 state_upsample: int, mapper_kwargs: dict | None, merge_kwargs: dict | None, lr: float,
-                 betas: tuple[float, float], schedule: str, lr_step_size: int, lr_gamma: float):
+    def __init__(self, mapper: str, merge: str, lam: float | None, image_size: int, map_size: int,
+                 map_extent: float, state_upsample: int, mapper_kwargs: dict | None, merge_kwargs: dict | None,
+                 lr: float, betas: tuple[float, float], schedule: str, lr_step_size: int, lr_gamma: float):
         super().__init__()
-        self.bvu = build_bvu(mapper, merge, image_size, map_size, map_extent, state_upsample, lam, mapper_kwargs,
-                             merge_kwargs)
+        build_lam, kw = resolve_merge_settings(mapper, merge, lam, merge_kwargs)
+        self.bvu = build_bvu(mapper, merge, image_size, map_size, map_extent, state_upsample, build_lam,
+                             mapper_kwargs, kw)
         check_choice(schedule, ("none", "step"), "schedule")
-        self.train_metrics = _map_metrics().clone(prefix="train/")
-        self.val_metrics = _map_metrics().clone(prefix="val/")
-        self.test_metrics = _map_metrics().clone(prefix="test/")
+        self._lam = build_lam if mapper not in FIXED_MERGE_MAPPERS and merge_uses_lam(merge) else None
+        for stage in ("train", "val", "test"):
+            setattr(self, f"{stage}_metrics", _raw_metrics().clone(prefix=f"{stage}/"))
+        for stage in ("val", "test"):
+            setattr(self, f"{stage}_maps", paper_map_metrics().clone(prefix=f"{stage}/"))
+
+    def _record_lam(self) -> None:
+        """After save_hyperparameters: lam=None is saved as the lambda the merge was built with."""
+        if self.hparams.get("lam") is None:
+            self.hparams["lam"] = self._lam
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        """A gated-merge checkpoint saved before the merge had a lambda loads with lam = 0.5 (its rule then)."""
+        sd = checkpoint.get("state_dict", {})
+        key = "bvu.merge.lam_logit"
+        if isinstance(self.bvu.merge, GatedMerge) and key not in sd and any(k.startswith("bvu.") for k in sd):
+            sd[key] = torch.zeros(())  # logit(0.5)
 
     def _update_metrics(self, stage: str, pred: torch.Tensor, target: torch.Tensor) -> None:
+        """Raw cell metrics of pred/target (any shape) for ``stage``."""
         m = getattr(self, f"{stage}_metrics")
         m.update(pred.detach().reshape(-1).float(), target.detach().reshape(-1).float())
         self.log_dict(m, on_step=False, on_epoch=True, batch_size=pred.shape[0])
+
+    def _update_map_metrics(self, stage: str, final: torch.Tensor, target: torch.Tensor) -> None:
+        """Paper map metrics of the final-step maps (B,N,N) against the GT (B,N,N), as fig5 at t = T."""
+        m = getattr(self, f"{stage}_maps")
+        m.update(final.detach(), target.detach())
+        self.log_dict(m, on_step=False, on_epoch=True, batch_size=final.shape[0])
 
     def configure_optimizers(self):
         h = self.hparams
@@ -60,14 +157,15 @@ class _BVUSystemBase(L.LightningModule):
 class BVUPerFrameSystem(_BVUSystemBase):
     """Per-frame pretraining of the BVU mapper (batches of any T; every step is an independent sample)."""
 
-    def __init__(self, mapper: str = "small", merge: str = "gated", lam: float = 0.5, image_size: int = 64,
-                 map_size: int = 32, map_extent: float = 7.68, state_upsample: int = 1,
+    def __init__(self, mapper: str = "small", merge: str = "gated", lam: float | None = None,
+                 image_size: int = 64, map_size: int = 32, map_extent: float = 7.68, state_upsample: int = 1,
                  mapper_kwargs: dict | None = None, merge_kwargs: dict | None = None, lr: float = 2e-3,
                  betas: tuple[float, float] = (0.5, 0.999), schedule: str = "none", lr_step_size: int = 15000,
                  lr_gamma: float = 0.1):
         super().__init__(mapper, merge, lam, image_size, map_size, map_extent, state_upsample, mapper_kwargs,
                          merge_kwargs, lr, betas, schedule, lr_step_size, lr_gamma)
         self.save_hyperparameters()
+        self._record_lam()
         if mapper == "chance":
             raise ValueError("mapper='chance' has nothing to train")
         self.binary = mapper == "biclassi"
@@ -79,6 +177,7 @@ class BVUPerFrameSystem(_BVUSystemBase):
         return self.bvu.predict_single(frames)
 
     def _step(self, batch: dict, stage: str) -> torch.Tensor:
+        B, T = batch["frames"].shape[:2]
         frames = batch["frames"].flatten(0, 1)
         target = batch["local_map"].flatten(0, 1)
         if self.binary:
@@ -89,8 +188,14 @@ class BVUPerFrameSystem(_BVUSystemBase):
             pred = self.bvu.predict_single(frames)
             loss = F.mse_loss(pred, target)
         self.log(f"{stage}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True,
-                 batch_size=frames.shape[0])
+                 batch_size=frames.shape[0], sync_dist=True)
         self._update_metrics(stage, pred, target)
+        if stage != "train":
+            if T == 1 and not self.binary:  # one merge from the empty state is the per-frame map
+                final = pred.reshape(B, *pred.shape[-2:])
+            else:  # the window unrolled as evaluation/fig5.py does (BiClassi: its union of thresholded maps)
+                final = self.bvu(batch["frames"], batch["delta"])[0][:, -1]
+            self._update_map_metrics(stage, final, batch["accum_map"][:, -1])
         return loss
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
@@ -116,8 +221,8 @@ class BVURecurrentSystem(_BVUSystemBase):
     with strict key checks.
     """
 
-    def __init__(self, mapper: str = "small", merge: str = "gated", lam: float = 0.5, image_size: int = 64,
-                 map_size: int = 32, map_extent: float = 7.68, state_upsample: int = 1,
+    def __init__(self, mapper: str = "small", merge: str = "gated", lam: float | None = None,
+                 image_size: int = 64, map_size: int = 32, map_extent: float = 7.68, state_upsample: int = 1,
                  mapper_kwargs: dict | None = None, merge_kwargs: dict | None = None, lr: float = 2e-3,
                  betas: tuple[float, float] = (0.5, 0.999), schedule: str = "none", lr_step_size: int = 15000,
                  lr_gamma: float = 0.1, tbptt_k: int | None = 8, grad_clip: float = 1.0,
@@ -126,6 +231,7 @@ class BVURecurrentSystem(_BVUSystemBase):
         super().__init__(mapper, merge, lam, image_size, map_size, map_extent, state_upsample, mapper_kwargs,
                          merge_kwargs, lr, betas, schedule, lr_step_size, lr_gamma)
         self.save_hyperparameters()
+        self._record_lam()
         self.automatic_optimization = False
         check_choice(bvu_init_target, ("mapper", "bvu"), "bvu_init_target")
         if init_from:
@@ -157,15 +263,17 @@ class BVURecurrentSystem(_BVUSystemBase):
             state = state.detach()
             total = total + loss.detach() * (sl.stop - sl.start)
             last = beliefs[:, -1]
-        self.log("train/loss", total / T, on_step=True, on_epoch=True, prog_bar=True, batch_size=B)
+        self.log("train/loss", total / T, on_step=True, on_epoch=True, prog_bar=True, batch_size=B, sync_dist=True)
         self._update_metrics("train", last, target[:, -1])
 
     def _eval(self, batch: dict, stage: str) -> torch.Tensor:
         beliefs, _ = self.bvu(batch["frames"], batch["delta"])
         target = batch["accum_map"]
         loss = F.mse_loss(beliefs, target)
-        self.log(f"{stage}/loss", loss, on_epoch=True, prog_bar=stage == "val", batch_size=beliefs.shape[0])
+        self.log(f"{stage}/loss", loss, on_epoch=True, prog_bar=stage == "val", batch_size=beliefs.shape[0],
+                 sync_dist=True)
         self._update_metrics(stage, beliefs[:, -1], target[:, -1])
+        self._update_map_metrics(stage, beliefs[:, -1], target[:, -1])
         return beliefs
 
     def validation_step(self, batch: dict, batch_idx: int) -> None:

@@ -1,21 +1,28 @@
-"""Loading sub-network weights out of Lightning checkpoints by state-dict prefix, with strict key checks.
+"""Reading Lightning checkpoints safely: sub-network weights by state-dict prefix, and the settings they were
+trained with.
 
 ``load_prefixed(module, path, prefix)`` takes the entries of ``checkpoint["state_dict"]`` whose keys start with
 ``prefix`` (e.g. ``"bvu.mapper."`` from a ``BVUPerFrameSystem`` checkpoint), strips the prefix and loads them into
 ``module``; a missing or unexpected key raises ``KeyError`` naming the key and the file. Checkpoints are read with
 ``torch.load(weights_only=True)``.
+
+Settings follow the checkpoint: one loader per kind of checkpoint (``bvu_settings``, ``pu_settings``,
+``corrector_settings``, ``esmn_settings``) returns the architecture settings it was trained with, under the names
+of the stage that loads it (ESMNSystem's keywords); ``resolve_settings`` fills the keys a user left at None from
+them and raises ``ValueError`` naming the key when an explicitly set value disagrees.
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any, Mapping
 
 import torch
 from torch import nn
 
 
-def read_state_dict(path: str | os.PathLike) -> dict[str, torch.Tensor]:
-    """``state_dict`` of a Lightning checkpoint (or a bare state dict file); errors name the file."""
+def read_checkpoint(path: str | os.PathLike) -> dict:
+    """The checkpoint dict at ``path`` (``torch.load(weights_only=True)``, on the CPU); errors name the file."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: checkpoint file not found")
@@ -23,14 +30,34 @@ def read_state_dict(path: str | os.PathLike) -> dict[str, torch.Tensor]:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # noqa: BLE001 - re-raised with the file name
         raise ValueError(f"{path}: not loadable with torch.load(weights_only=True) ({e})") from None
-    sd = ckpt.get("state_dict", ckpt) if isinstance(ckpt, dict) else None
+    if not isinstance(ckpt, dict):
+        raise ValueError(f"{path}: holds a {type(ckpt).__name__}, not a checkpoint dict")
+    return ckpt
+
+
+def read_state_dict(path: str | os.PathLike) -> dict[str, torch.Tensor]:
+    """``state_dict`` of a Lightning checkpoint (or a bare state dict file); errors name the file."""
+    ckpt = read_checkpoint(path)
+    sd = ckpt.get("state_dict", ckpt)
     if not isinstance(sd, dict):
         raise ValueError(f"{path}: holds no state_dict")
     return sd
 
 
-def load_prefixed(module: nn.Module, path: str | os.PathLike, prefix: str) -> None:
-    """Load the ``prefix``-ed entries of the checkpoint at ``path`` into ``module`` (strict key checks)."""
+def read_hparams(path: str | os.PathLike, required: str, kind: str) -> dict[str, Any]:
+    """``hyper_parameters`` of a Lightning checkpoint of ``kind`` (a system name, for errors); ``required``: a key
+    every checkpoint of that kind has (ValueError naming the file when absent)."""
+    h = read_checkpoint(path).get("hyper_parameters")
+    if not isinstance(h, Mapping) or required not in h:
+        raise ValueError(f"{path}: not a {kind} checkpoint (no {required!r} hyperparameter)")
+    return dict(h)
+
+
+def load_prefixed(module: nn.Module, path: str | os.PathLike, prefix: str, keep: tuple[str, ...] = ()) -> None:
+    """Load the ``prefix``-ed entries of the checkpoint at ``path`` into ``module`` (strict key checks).
+
+    keep: state-dict keys of ``module`` (without the prefix) that keep the value the module was built with (they
+    must still exist in the file): buffers that hold settings, not weights (e.g. a fixed merge's lambda)."""
     sd = read_state_dict(path)
     sub = {k[len(prefix):]: v for k, v in sd.items() if k.startswith(prefix)}
     if not sub:
@@ -47,4 +74,92 @@ def load_prefixed(module: nn.Module, path: str | os.PathLike, prefix: str) -> No
         k = bad[0]
         raise KeyError(f"{path}: {prefix + k} has shape {tuple(sub[k].shape)}, the module expects "
                        f"{tuple(own[k].shape)}")
+    for k in keep:
+        sub[k] = own[k]
     module.load_state_dict(sub, strict=True)
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# The settings a checkpoint was trained with, under ESMNSystem's names
+# ------------------------------------------------------------------------------------------------------------------
+#: ESMN key <- BVU system hyperparameter (BVUPerFrameSystem / BVURecurrentSystem): the BVU's architecture
+BVU_ARCH: dict[str, str] = {"mapper": "mapper", "merge": "merge", "image_size": "image_size", "map_size": "map_size",
+                            "map_extent": "map_extent", "state_upsample": "state_upsample",
+                            "mapper_kwargs": "mapper_kwargs", "merge_kwargs": "merge_kwargs"}
+#: ESMN key <- PlaceUnitSystem hyperparameter
+PU_ARCH: dict[str, str] = {"place_net": "place_net", "image_size": "image_size", "pu_dim": "dim",
+                           "pu_kwargs": "net_kwargs", "distance": "distance"}
+#: ESMN key <- CorrectorSystem hyperparameter (map_size / map_extent must equal the BVU's)
+CORRECTOR_ARCH: dict[str, str] = {"correct_size": "global_size", "history": "history",
+                                  "history_every": "history_every", "map_size": "map_size",
+                                  "map_extent": "map_extent"}
+
+
+def _empty_as_none(v: Any) -> Any:
+    """{} and None are the same keyword dict (Hydra's schemas default dicts to {})."""
+    return None if isinstance(v, Mapping) and not v else (dict(v) if isinstance(v, Mapping) else v)
+
+
+def bvu_settings(path: str | os.PathLike) -> dict[str, Any]:
+    """The architecture of a BVU system checkpoint (ESMN names, ``BVU_ARCH``) plus its ``lam``."""
+    h = read_hparams(path, "mapper", "BVU system (BVUPerFrameSystem / BVURecurrentSystem)")
+    out = {k: _empty_as_none(h[src]) for k, src in BVU_ARCH.items() if src in h}
+    if "lam" in h:
+        out["lam"] = None if h["lam"] is None else float(h["lam"])
+    return out
+
+
+def pu_settings(path: str | os.PathLike) -> dict[str, Any]:
+    """The architecture of a PlaceUnitSystem checkpoint (ESMN names, ``PU_ARCH``)."""
+    h = read_hparams(path, "place_net", "PlaceUnitSystem")
+    return {k: _empty_as_none(h[src]) for k, src in PU_ARCH.items() if src in h}
+
+
+def corrector_settings(path: str | os.PathLike) -> dict[str, Any]:
+    """The architecture of a CorrectorSystem checkpoint (ESMN names): ``corrector="3dcnn"``, ``corrector_kwargs``
+    {width, depth} and ``CORRECTOR_ARCH``."""
+    h = read_hparams(path, "global_size", "CorrectorSystem")
+    out = {k: h[src] for k, src in CORRECTOR_ARCH.items() if src in h}
+    out.update(corrector="3dcnn", corrector_kwargs={k: h[k] for k in ("width", "depth") if k in h})
+    return out
+
+
+def esmn_settings(path: str | os.PathLike) -> dict[str, Any]:
+    """The hyperparameters an ESMNSystem checkpoint was built with (every key, as saved)."""
+    return read_hparams(path, "memory_size", "ESMNSystem")
+
+
+def _same(a: Any, b: Any) -> bool:
+    a, b = _empty_as_none(a), _empty_as_none(b)
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return abs(float(a) - float(b)) <= 1e-9 * max(1.0, abs(float(a)))
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return a == b
+
+
+def resolve_settings(given: Mapping[str, Any], sources: list[tuple[str, Mapping[str, Any]]],
+                     defaults: Mapping[str, Any], prefix: str = "model.") -> dict[str, Any]:
+    """Settings for the keys of ``defaults``: the value in ``given`` when it is not None (then every checkpoint in
+    ``sources`` that has the key must agree), else the checkpoints' (which must agree with each other), else the
+    default.
+
+    sources: (file name, settings) per checkpoint, e.g. ``[(bvu_ckpt, bvu_settings(bvu_ckpt))]``. Raises
+    ValueError naming the key and the file, e.g. "model.merge='tanh' but bvu.ckpt was trained with merge='gated'".
+    """
+    out: dict[str, Any] = {}
+    for key, default in defaults.items():
+        have = [(name, s[key]) for name, s in sources if key in s]
+        for (n1, v1), (n2, v2) in zip(have, have[1:]):
+            if not _same(v1, v2):
+                raise ValueError(f"{prefix}{key}: {n1} was trained with {key}={v1!r}, {n2} with {key}={v2!r}")
+        value = given.get(key)
+        if value is not None:
+            for name, v in have:
+                if not _same(value, v):
+                    raise ValueError(f"{prefix}{key}={value!r} but {name} was trained with {key}={v!r} (leave "
+                                     f"{prefix}{key} unset (null) to take the checkpoint's)")
+            out[key] = value
+        else:
+            out[key] = have[0][1] if have else default
+    return out

@@ -12,7 +12,11 @@ Training samples are made from long episodes (``LongEpisodeDataModule`` batches,
    the current map last); target: the memory integrated with the true egomotion at step b;
 5. the same random rotation (uniform) and scale (``scale_range``) about the agent are applied to every map.
 
-Loss: MSE(corrector(...), target). ``stage/loss_uncorrected`` is the MSE of the uncorrected current map.
+Loss: MSE(corrector(...), target). Metrics (epoch level, reduced across DDP ranks): ``stage/loss``;
+``stage/loss_uncorrected``, the same MSE for the uncorrected current map (the last history snapshot); for val and
+test also the paper's map metrics (``MapMSE``, ``MapCorrelation``, ``MapMutualInformation``: per-map mat2gray, all
+cells) of the corrected map, ``stage/map_mse``, ``/map_cor``, ``/map_mi``, and of the uncorrected map,
+``stage/map_mse_uncorrected``, ``/map_cor_uncorrected``, ``/map_mi_uncorrected``, each against the target.
 """
 from __future__ import annotations
 
@@ -29,6 +33,7 @@ from esm_lit.metrics.loop_closure_scores import admissible_pairs
 from esm_lit.models.corrector import MapCorrector
 from esm_lit.models.grid_memory import EgocentricMemory
 from esm_lit.systems._optim import adam_with_schedule, check_choice
+from esm_lit.systems.bvu import paper_map_metrics
 
 
 def perturb_egomotion(delta: torch.Tensor, noise: float, gen: torch.Generator) -> torch.Tensor:
@@ -89,6 +94,10 @@ class CorrectorSystem(L.LightningModule):
         self.corrector = MapCorrector(width=width, depth=depth)
         for stage in ("train", "val", "test"):
             setattr(self, f"{stage}_uncorrected", MeanMetric())
+        for stage in ("val", "test"):
+            setattr(self, f"{stage}_maps", paper_map_metrics().clone(prefix=f"{stage}/"))
+            setattr(self, f"{stage}_maps_uncorrected", paper_map_metrics().clone(prefix=f"{stage}/",
+                                                                                 postfix="_uncorrected"))
 
     def forward(self, anchor: torch.Tensor, recalled: torch.Tensor, history: torch.Tensor) -> torch.Tensor:
         """anchor, recalled (B,N,N); history (B,S,G,G) oldest first -> corrected global map (B,G,G)."""
@@ -137,8 +146,14 @@ class CorrectorSystem(L.LightningModule):
         n = s["target"].shape[0]
         base = getattr(self, f"{stage}_uncorrected")
         base.update(F.mse_loss(s["history"][:, -1], s["target"]))
-        self.log(f"{stage}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True, batch_size=n)
+        self.log(f"{stage}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True, batch_size=n,
+                 sync_dist=True)
         self.log(f"{stage}/loss_uncorrected", base, on_step=False, on_epoch=True, batch_size=n)
+        if stage != "train":
+            for suffix, maps in (("", pred), ("_uncorrected", s["history"][:, -1])):
+                m = getattr(self, f"{stage}_maps{suffix}")
+                m.update(maps.detach(), s["target"])
+                self.log_dict(m, on_step=False, on_epoch=True, batch_size=n)
         return loss
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor | None:

@@ -4,6 +4,13 @@ Holds the BVU, Place Unit and corrector nn.Modules (never nested LightningModule
 (``esmn_core.ESMN_DEFAULTS``), optionally loaded from their pretraining checkpoints by state-dict prefix with
 strict key checks, each part frozen or not. The step loop is ``esmn_core.ESMNCore`` (shared with ``ESMNStream``).
 
+Settings follow the checkpoints: an architecture key (``FOLLOW_KEYS``) left at None (or an empty kwargs dict)
+takes the value the part checkpoint was trained with (``checkpoints.bvu_settings`` / ``pu_settings`` /
+``corrector_settings``), or ``ESMN_DEFAULTS`` without one; an explicit value that disagrees with a checkpoint
+raises ValueError naming the key. ``lam`` (a setting of the merge, not a weight) is the BVU checkpoint's when
+None and may be set to another value (the merge then uses it, not the checkpoint's buffer). The resolved values
+are what ``hparams`` (and so an ESMN checkpoint) records.
+
 Batches: ``LongEpisodeDataModule`` (batch size 1): ``frames`` (1,T,3,S,S), ``delta``/``delta_measured`` (1,T,3),
 ``pose`` (1,T,3) true world poses, ``global_free`` (1,Hg,Wg), ``global_origin`` (1,2), ``global_cell`` (1,).
 
@@ -12,9 +19,19 @@ between chunks, one optimizer step per chunk, gradients clipped by hand, loss lo
 step t is the L2 between the local belief m_t and the GT of what had been seen by t, cut out at the true pose
 (``targets.seen_windows``; episodes generated without ``dataset.maps.global_every`` fall back to the whole
 episode's world map, ``targets.world_windows``).
-Validation/test: the whole episode without gradients; ``stage/loss`` is the training loss over all its steps,
-``stage/global_mse`` and ``stage/global_corr`` compare the final
-egocentric global map with the GT cut out at the true final pose; ``stage/loop_closures`` counts detections.
+Validation/test: the whole episode without gradients; metrics per stage (val, test), reduced across DDP ranks:
+
+* ``stage/loss``: the training loss over all its steps (mean over episodes);
+* ``stage/global_map_mse`` / ``stage/global_map_cor`` / ``stage/global_map_mi`` (bits): the paper-exact map
+  metrics (``metrics.MapMSE`` / ``MapCorrelation`` / ``MapMutualInformation``, per-map min-max normalised) of the
+  final egocentric global map (memory_size cells) against the GT of what was seen by the last step, cut out at the
+  true final pose (Table I's ``gt="seen"``; the whole episode's map when the episode stores no snapshot there);
+* ``stage/lc_ap`` (and ``stage/lc_precision_at_full_recall``): loop-closure average precision
+  (``metrics.LoopClosurePR``) with Figure 6's protocol: every step where the masks (``radius_m`` on the measured
+  positions, ``recent_window``) admit a candidate is scored by its best admissible similarity, labelled positive
+  when the recalled step lies within ``label_radius_m`` (1 m) of it on the true poses; pooled over episodes; NaN
+  without a positive (1 when every scored step is positive); ``stage/lc_scored`` / ``stage/lc_positives``: counts;
+* ``stage/loop_closures``: detections (score >= alpha) per episode.
 """
 from __future__ import annotations
 
@@ -22,14 +39,42 @@ import lightning as L
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torchmetrics import MeanMetric, MeanSquaredError, PearsonCorrCoef
+from torchmetrics import MeanMetric, SumMetric
 
+from esm_lit.metrics import LoopClosurePR, MapCorrelation, MapMSE, MapMutualInformation
 from esm_lit.systems._optim import adam_with_schedule, check_choice, chunk_slices, manual_step
-from esm_lit.systems.checkpoints import load_prefixed
+from esm_lit.systems.checkpoints import (bvu_settings, corrector_settings, load_prefixed, pu_settings,
+                                         resolve_settings)
 from esm_lit.systems.esmn_core import ESMN_DEFAULTS, ESMNCore, build_core, build_parts
-from esm_lit.systems.targets import seen_windows, world_windows
+from esm_lit.systems.loop_closure import LABEL_RADIUS_M, match_labels
+from esm_lit.systems.targets import seen_windows, seen_world_map, world_windows
 
 PARTS = ("bvu", "place_net", "corrector")
+#: settings that follow the part checkpoints when left at None (an architecture the weights were trained with)
+FOLLOW_KEYS = ("mapper", "merge", "image_size", "map_size", "map_extent", "state_upsample", "mapper_kwargs",
+               "merge_kwargs", "place_net", "pu_dim", "pu_kwargs", "distance", "corrector", "corrector_kwargs")
+#: the paper-exact map metrics of the final global map: log name -> (class, compute() key)
+MAP_METRICS = {"global_map_mse": (MapMSE, "mse"), "global_map_cor": (MapCorrelation, "cor"),
+               "global_map_mi": (MapMutualInformation, "mi")}
+
+
+def resolve_part_settings(given: dict, bvu_ckpt=None, pu_ckpt=None, corrector_ckpt=None) -> dict:
+    """``FOLLOW_KEYS`` and ``lam`` for an ESMN: ``given`` values (None or {} = unset) checked against, or filled
+    from, the part checkpoints (``checkpoints.resolve_settings``), else ``ESMN_DEFAULTS``."""
+    sources = []
+    lam = ESMN_DEFAULTS["lam"]
+    if bvu_ckpt:
+        b = bvu_settings(bvu_ckpt)
+        lam = b.pop("lam", lam)  # as saved, None included (a merge's own default)
+        sources.append((str(bvu_ckpt), b))
+    if pu_ckpt:
+        sources.append((str(pu_ckpt), pu_settings(pu_ckpt)))
+    if corrector_ckpt:
+        sources.append((str(corrector_ckpt), corrector_settings(corrector_ckpt)))
+    unset = {k: (None if isinstance(given.get(k), dict) and not given[k] else given.get(k)) for k in FOLLOW_KEYS}
+    out = resolve_settings(unset, sources, {k: ESMN_DEFAULTS[k] for k in FOLLOW_KEYS})
+    out["lam"] = given["lam"] if given.get("lam") is not None else lam
+    return out
 
 
 class ESMNSystem(L.LightningModule):
@@ -42,26 +87,40 @@ class ESMNSystem(L.LightningModule):
     own; freeze_*: keep that part's weights (and BatchNorm statistics) fixed; egomotion: "measured" (HDU with noise)
     or "true"; sequence_length / sequence_step_m / sequence_turn_m: loop-closure queries compare sequences of views
     aligned by measured progress (``sequence_matching.SequenceSpec``; length 1, the default, is the paper's single
-    view).
+    view); write_window: side (cells) of the central window of the local map the GU writes into the memory each
+    step (eq. 5's mask R; None = the whole local map, the paper's w = h = N); label_radius_m: a recalled step
+    within this many metres (true poses) is a correct loop closure for ``stage/lc_ap``.
+    The ``FOLLOW_KEYS`` and ``lam`` default to None: from the part checkpoints (module docstring).
     """
 
-    def __init__(self, mapper: str = "small", merge: str = "tanh", lam: float = 0.5, image_size: int = 64,
-                 map_size: int = 32, map_extent: float = 7.68, state_upsample: int = 1,
-                 mapper_kwargs: dict | None = None, merge_kwargs: dict | None = None,
-                 place_net: str = "small", pu_dim: int = 128, pu_kwargs: dict | None = None, distance: str = "mse",
+    #: settings an evaluation may change without retraining (``esm-lit validate|test ckpt_path=... model.radius_m=2``
+    #: is honoured, not refused as a clash with the checkpoint): the loop-closure masks and sequence matching, the
+    #: memory's write window and size, the correction schedule, the egomotion source and the evaluation labels
+    EVAL_SETTINGS = frozenset({"memory_size", "loop_closure", "radius_m", "recent_window", "alpha", "sequence_length",
+                               "sequence_step_m", "sequence_turn_m", "history", "history_every", "correct_size",
+                               "correct_gap", "egomotion", "write_window", "label_radius_m"})
+
+    def __init__(self, mapper: str | None = None, merge: str | None = None, lam: float | None = None,
+                 image_size: int | None = None, map_size: int | None = None, map_extent: float | None = None,
+                 state_upsample: int | None = None, mapper_kwargs: dict | None = None, merge_kwargs: dict | None = None,
+                 place_net: str | None = None, pu_dim: int | None = None, pu_kwargs: dict | None = None,
+                 distance: str | None = None,
                  memory: str = "world", memory_size: int = 500, store_embeddings: bool = True,
                  loop_closure: bool = True, radius_m: float = float(np.sqrt(10.0)), recent_window: int = 80,
                  alpha: float = 0.9, sequence_length: int = 1, sequence_step_m: float = 0.15,
-                 sequence_turn_m: float = 1.0, corrector: str = "none", corrector_kwargs: dict | None = None,
+                 sequence_turn_m: float = 1.0, corrector: str | None = None, corrector_kwargs: dict | None = None,
                  history: int = 4, history_every: int = 16, correct_size: int | None = 64, correct_gap: int = 80,
                  state_from_memory: bool = True, bvu_ckpt: str | None = None, bvu_prefix: str = "bvu.", pu_ckpt: str | None = None,
                  pu_prefix: str = "net.", corrector_ckpt: str | None = None, corrector_prefix: str = "corrector.",
                  freeze_bvu: bool = False, freeze_pu: bool = True, freeze_corrector: bool = True,
                  egomotion: str = "measured", lr: float = 2e-3, betas: tuple[float, float] = (0.5, 0.999),
                  schedule: str = "none", lr_step_size: int = 15000, lr_gamma: float = 0.1, tbptt_k: int = 32,
-                 grad_clip: float = 1.0):
+                 grad_clip: float = 1.0, write_window: int | None = None, label_radius_m: float = LABEL_RADIUS_M):
         super().__init__()
         self.save_hyperparameters()
+        self.hparams.update(resolve_part_settings(dict(self.hparams), bvu_ckpt, pu_ckpt, corrector_ckpt))
+        if not label_radius_m > 0:
+            raise ValueError(f"label_radius_m={label_radius_m} must be > 0 metres")
         self.automatic_optimization = False
         # `model.egomotion=true` on the command line arrives as a YAML boolean (a str field then holds "True")
         self.hparams.egomotion = check_choice(str(egomotion).lower(), ("measured", "true"), "egomotion")
@@ -76,7 +135,9 @@ class ESMNSystem(L.LightningModule):
                 if module is None:
                     raise ValueError(f"{part} checkpoint {ckpt} given but the composite has no {part} "
                                      f"(set place_net / corrector)")
-                load_prefixed(module, ckpt, prefix)
+                # a fixed merge's buffers (e.g. TanhMerge's lambda) are settings: they keep this ESMN's lam
+                keep = tuple(f"merge.{n}" for n, _ in module.merge.named_buffers()) if part == "bvu" else ()
+                load_prefixed(module, ckpt, prefix, keep=keep)
         self._frozen = [p for p, f in (("bvu", freeze_bvu), ("place_net", freeze_pu),
                                        ("corrector", freeze_corrector)) if f and getattr(self, p) is not None]
         for p in self._frozen:
@@ -84,8 +145,11 @@ class ESMNSystem(L.LightningModule):
         self.core: ESMNCore = build_core(parts, settings)
         self.train_loss = MeanMetric()
         for stage in ("val", "test"):
-            setattr(self, f"{stage}_mse", MeanSquaredError())
-            setattr(self, f"{stage}_corr", PearsonCorrCoef())
+            for name, (cls, _) in MAP_METRICS.items():
+                setattr(self, f"{stage}_{name}", cls())
+            setattr(self, f"{stage}_lc", LoopClosurePR())
+            setattr(self, f"{stage}_lc_scored", SumMetric())
+            setattr(self, f"{stage}_lc_positives", SumMetric())
             setattr(self, f"{stage}_closures", MeanMetric())
             setattr(self, f"{stage}_loss", MeanMetric())
 
@@ -123,6 +187,12 @@ class ESMNSystem(L.LightningModule):
         seen = seen_windows(batch, self.hparams.map_size, cell)
         return seen if seen is not None else self._targets(batch, batch["pose"][0], self.hparams.map_size, cell)
 
+    def _check_frames(self, batch: dict) -> None:
+        s = batch["frames"].shape[-1]
+        if s != self.hparams.image_size:
+            raise ValueError(f"frames are {s} px, the ESMN takes {self.hparams.image_size} px (model.image_size, "
+                             f"from its checkpoints when unset): set data.image_size={self.hparams.image_size}")
+
     def on_train_batch_start(self, batch: dict, batch_idx: int) -> None:
         self._freeze_modes()  # Lightning restores recorded module modes at fit start; re-apply every batch
 
@@ -132,6 +202,7 @@ class ESMNSystem(L.LightningModule):
         frames, delta = batch["frames"], self._delta(batch)
         if frames.shape[0] != 1:
             raise ValueError(f"ESMNSystem runs one episode per batch (batch size 1), got {frames.shape[0]}")
+        self._check_frames(batch)
         T = frames.shape[1]
         cell = self.hparams.map_extent / self.hparams.map_size
         target = self._local_targets(batch, cell).to(frames.dtype)
@@ -147,25 +218,69 @@ class ESMNSystem(L.LightningModule):
         self.log("train/loss", total / T, on_step=True, on_epoch=True, prog_bar=True, batch_size=1)
 
     def _eval(self, batch: dict, stage: str) -> None:
+        if batch["frames"].shape[0] != 1:
+            raise ValueError(f"ESMNSystem runs one episode per batch (batch size 1), got {batch['frames'].shape[0]}")
+        self._check_frames(batch)
         out = self(batch["frames"], self._delta(batch), batch["pose"][0, 0].detach().double().cpu().numpy())
         cell = self.hparams.map_extent / self.hparams.map_size
         local_gt = self._local_targets(batch, cell)
         getattr(self, f"{stage}_loss").update(F.mse_loss(out["local"][0].float(), local_gt.float()))
         self.log(f"{stage}/loss", getattr(self, f"{stage}_loss"), prog_bar=True, batch_size=1)
-        gt = self._targets(batch, batch["pose"][0, -1:], self.hparams.memory_size, cell)
-        pred = out["global"].reshape(-1).float()
-        getattr(self, f"{stage}_mse").update(pred, gt.reshape(-1).float())
-        getattr(self, f"{stage}_corr").update(pred, gt.reshape(-1).float())
+        T = batch["frames"].shape[1]
+        gt = world_windows(seen_world_map(batch, T), batch["pose"][0, -1:], batch["global_origin"][0],
+                           float(batch["global_cell"][0]), self.hparams.memory_size, cell)
+        pred = out["global"].float()
+        for name in MAP_METRICS:
+            getattr(self, f"{stage}_{name}").update(pred, gt.to(pred))
+        det = self.core.detector
+        if det is not None:
+            recalled = np.asarray(det.recalled, dtype=np.int64)
+            labels = match_labels(batch["pose"][0].detach().double().cpu().numpy(), recalled,
+                                  self.hparams.label_radius_m)
+            has = recalled >= 0
+            if has.any():
+                getattr(self, f"{stage}_lc").update(torch.tensor(det.scores, dtype=torch.float64)[has],
+                                                    torch.from_numpy(labels[has]))
+            getattr(self, f"{stage}_lc_scored").update(float(has.sum()))
+            getattr(self, f"{stage}_lc_positives").update(float(labels[has].sum()))
         getattr(self, f"{stage}_closures").update(float(len(out["matches"])))
-        self.log(f"{stage}/global_mse", getattr(self, f"{stage}_mse"), batch_size=1)
-        self.log(f"{stage}/global_corr", getattr(self, f"{stage}_corr"), batch_size=1)
         self.log(f"{stage}/loop_closures", getattr(self, f"{stage}_closures"), batch_size=1)
+
+    def _eval_epoch_end(self, stage: str) -> None:
+        """Log the epoch's map and loop-closure metrics (each computed over every rank's episodes), then reset."""
+        for name, (_, key) in MAP_METRICS.items():
+            m = getattr(self, f"{stage}_{name}")
+            if m.update_called:
+                self.log(f"{stage}/{name}", m.compute()[key].float())
+            m.reset()
+        lc, sc, pos = (getattr(self, f"{stage}_{k}") for k in ("lc", "lc_scored", "lc_positives"))
+        if self.core.detector is not None and sc.update_called:
+            n, k = float(sc.compute()), float(pos.compute())
+            if k == 0:
+                ap, pfr = float("nan"), float("nan")  # nothing to find
+            elif k == n:
+                ap, pfr = 1.0, 1.0  # every scored step is a true closure (the ranking cannot be wrong)
+            else:
+                r = lc.compute()
+                ap, pfr = float(r["average_precision"]), float(r["precision_at_full_recall"])
+            self.log(f"{stage}/lc_ap", ap)
+            self.log(f"{stage}/lc_precision_at_full_recall", pfr)
+            self.log(f"{stage}/lc_scored", n)
+            self.log(f"{stage}/lc_positives", k)
+        for m in (lc, sc, pos):
+            m.reset()
 
     def validation_step(self, batch: dict, batch_idx: int) -> None:
         self._eval(batch, "val")
 
     def test_step(self, batch: dict, batch_idx: int) -> None:
         self._eval(batch, "test")
+
+    def on_validation_epoch_end(self) -> None:
+        self._eval_epoch_end("val")
+
+    def on_test_epoch_end(self) -> None:
+        self._eval_epoch_end("test")
 
     def predict_step(self, batch: dict, batch_idx: int) -> dict:
         out = self(batch["frames"], self._delta(batch), batch["pose"][0, 0].detach().double().cpu().numpy())

@@ -11,7 +11,10 @@ Per step t, with frame I_t (1,3,S,S) in [-1, 1] and measured egomotion A_t = del
    order for BVU to predict m_t"), the previous state is the memory's centred window, read with eq. 4 after the
    move, so a revisited place starts from what was mapped there before; the merge of eq. 1 gives the new state,
    written back with eq. 5 (all K state channels: the memory keeps ``bvu.state_channels`` map channels, e.g.
-   belief + confidence for the gated merge). Without it the BVU keeps its own state (bvu.step) and eq. 5 writes
+   belief + confidence for the gated merge). The write (eq. 5's mask R) covers the central ``write_window`` x
+   ``write_window`` cells of the N x N local map (the paper: w = h = N, all of it; the authors' code writes a
+   fixed central window too); a smaller window keeps only the part near the agent, where the camera's evidence
+   is densest, and leaves the memory's earlier content elsewhere. Without it the BVU keeps its own state (bvu.step) and eq. 5 writes
    only the belief, so a revisit overwrites the old map with what the BVU saw recently;
    m_t (1,N,N) is the local belief; memory.write_embedding(h(I_t)) when it keeps embeddings;
 4. PU: h(I_t) = place_net(I_t) (1,D);
@@ -76,15 +79,24 @@ class ESMNCore:
     ``(anchor (1,N,N), recalled (1,N,N), history (1,K,H,W)) -> (1,H,W)``; history: K global maps kept for it;
     state_from_memory: the BVU's previous state is read from the memory (see the module docstring; the memory must
     keep ``bvu.state_channels`` map channels and the BVU's state_upsample must be 1); registration: a
-    ViewRegistration for ``corrector: register`` (exclusive with ``corrector``).
+    ViewRegistration for ``corrector: register`` (exclusive with ``corrector``); write_window: side (cells) of the
+    central window of the local map that eq. 5 writes into the memory (None = the whole N x N map, the paper; the
+    same parity as N).
     """
 
     def __init__(self, bvu: BVU, place_net: nn.Module | None, memory, detector: LoopClosureDetector | None,
                  corrector: nn.Module | None = None, distance: str = "mse", history: int = 4,
                  history_every: int = 16, store_embeddings: bool = True, correct_size: int | None = 64,
                  correct_gap: int = 80, state_from_memory: bool = True,
-                 registration: ViewRegistration | None = None, pose_graph: PoseGraph | None = None):
+                 registration: ViewRegistration | None = None, pose_graph: PoseGraph | None = None,
+                 write_window: int | None = None):
         cell = bvu.map_extent / bvu.map_size
+        n = bvu.map_size
+        w = n if write_window is None else int(write_window)
+        if not 0 < w <= n or (n - w) % 2:
+            raise ValueError(f"write_window={write_window} must lie in 1..map_size={n} with the parity of map_size "
+                             f"(a centred window of the local map)")
+        self.write_window = w
         if abs(memory.cell - cell) > 1e-9:
             raise ValueError(f"memory cell {memory.cell} m differs from the local map cell {cell} m "
                              f"(map_extent / map_size); set memory_cell to {cell}")
@@ -182,10 +194,10 @@ class ESMNCore:
             n, k = self.bvu.map_size, self.bvu.state_channels
             prev = self.memory.read_local(n, n, 0, k)
             self.state, local = self.bvu.merge_observation(prev.to(value.dtype), value, conf)
-            self.memory.write_local(self.state, read=prev)
+            self._write(self.state, prev)
         else:
             self.state, local = self.bvu.merge_observation(warp_map(self.state, d, self.bvu.map_extent), value, conf)
-            self.memory.write_local(local)
+            self._write(local)
         emb, match, corrected = None, None, False
         if self.place_net is not None:
             emb = fast[2] if fast[2] is not None else self.place_net(frame)
@@ -213,6 +225,16 @@ class ESMNCore:
             self.matches.append(match)
         self.t += 1
         return {"local": local, "embedding": emb, "match": match, "corrected": corrected, "pose": self.pose.copy()}
+
+    def _write(self, local: torch.Tensor, read: torch.Tensor | None = None) -> None:
+        """Eq. 5 with the central ``write_window`` cells of local (1,k,N,N) or (1,N,N) (``read``: what it was
+        computed from, same shape)."""
+        n, w = local.shape[-1], self.write_window
+        if w != n:
+            c = slice((n - w) // 2, (n - w) // 2 + w)
+            local = local[..., c, c]
+            read = None if read is None else read[..., c, c]
+        self.memory.write_local(local, read=read)
 
     def _correct(self, local: torch.Tensor, match: LoopClosureMatch) -> None:
         recalled = self.locals[match.match].to(local.device, local.dtype)[None] / 255.0
@@ -290,7 +312,7 @@ class ESMNCore:
             cur = q
             prev = self.memory.read_local(n, n, 0, k)
             self.state, _ = self.bvu.merge_observation(prev.to(value.dtype), value, conf)
-            self.memory.write_local(self.state, read=prev)
+            self._write(self.state, prev)
             if emb is not None:
                 self.memory.write_embedding(emb)
         self._adopt(poses)
@@ -321,7 +343,7 @@ ESMN_DEFAULTS: dict[str, Any] = dict(
     loop_closure=True, radius_m=float(np.sqrt(10.0)), recent_window=80, alpha=0.9,
     sequence_length=1, sequence_step_m=0.15, sequence_turn_m=1.0,
     corrector="none", corrector_kwargs=None, history=4, history_every=16, correct_size=64, correct_gap=80,
-    state_from_memory=True,
+    state_from_memory=True, write_window=None,
 )
 #: correctors: "none", the paper's learned "3dcnn", "register" (ViewRegistration; corrector_kwargs go to it) or
 #: "posegraph" (ViewRegistration loop edges in a PoseGraph, the memory redrawn; corrector_kwargs go to either by name)
@@ -411,4 +433,4 @@ def build_core(parts: dict[str, nn.Module | None], h: dict[str, Any], device=Non
             raise ValueError(f"corrector_kwargs for corrector='posegraph': {e}") from None
     return ESMNCore(parts["bvu"], parts["place_net"], mem, det, parts["corrector"], h["distance"], h["history"],
                     h["history_every"], h["store_embeddings"], h["correct_size"], h["correct_gap"],
-                    h["state_from_memory"], registration, graph)
+                    h["state_from_memory"], registration, graph, h["write_window"])

@@ -71,11 +71,16 @@ class LSTMDirectSystem(_GlobalTargets):
     """LSTM Direct: frames -> egocentric global map at every step (see the module docstring).
 
     mapper / image_size / map_size / mapper_kwargs: the BVU mapper whose 2D-CNN encoder is reused
-    (``_build.build_bvu`` names); bvu_ckpt: a BVU system checkpoint to initialise the encoder from
-    (``bvu.mapper.encoder.`` entries); hidden: LSTM width; out_size: G cells; global_extent: metres spanned.
+    (``_build.build_bvu`` names); None (or {}) takes the value ``bvu_ckpt`` was trained with (``BVU_DEFAULTS``
+    without one), an explicit value that disagrees with it raises ValueError naming the key; bvu_ckpt: a BVU
+    system checkpoint to initialise the encoder from (``bvu.mapper.encoder.`` entries); hidden: LSTM width;
+    out_size: G cells; global_extent: metres spanned.
     """
 
-    def __init__(self, mapper: str = "small", image_size: int = 64, map_size: int = 32,
+    #: the encoder settings and their built-in defaults
+    BVU_DEFAULTS = {"mapper": "small", "image_size": 64, "map_size": 32, "mapper_kwargs": None}
+
+    def __init__(self, mapper: str | None = None, image_size: int | None = None, map_size: int | None = None,
                  mapper_kwargs: dict | None = None, bvu_ckpt: str | None = None, hidden: int = 256,
                  out_size: int = 64, global_extent: float = 48.0, tbptt_k: int = 64, grad_clip: float = 1.0,
                  lr: float = 2e-3, betas: tuple[float, float] = (0.5, 0.999), schedule: str = "none",
@@ -84,7 +89,13 @@ class LSTMDirectSystem(_GlobalTargets):
         self.save_hyperparameters()
         self.automatic_optimization = False
         from esm_lit.models import build_mapper
-        from esm_lit.systems.checkpoints import load_prefixed
+        from esm_lit.systems.checkpoints import bvu_settings, load_prefixed, resolve_settings
+
+        given = {k: (None if isinstance(v, dict) and not v else v) for k, v in
+                 dict(mapper=mapper, image_size=image_size, map_size=map_size, mapper_kwargs=mapper_kwargs).items()}
+        sources = [(str(bvu_ckpt), bvu_settings(bvu_ckpt))] if bvu_ckpt else []
+        self.hparams.update(resolve_settings(given, sources, self.BVU_DEFAULTS))
+        mapper, image_size, map_size, mapper_kwargs = (self.hparams[k] for k in self.BVU_DEFAULTS)
 
         if mapper not in ("paper", "authors", "small"):
             raise ValueError(f"mapper={mapper!r}: LSTM Direct reuses a 2D-CNN mapper encoder "

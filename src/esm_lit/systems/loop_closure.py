@@ -112,6 +112,9 @@ class LoopClosureDetector:
         self._pos = torch.from_numpy(self._pos_np)
         self._prog = np.zeros(0, dtype=np.float64)  # cumulative progress (metres) with a sequence
         self._n = 0
+        #: per step of ``step``: the best admissible score (0 when none) and that step (-1 when none)
+        self.scores: list[float] = []
+        self.recalled: list[int] = []
 
     def __len__(self) -> int:
         return self._n
@@ -219,11 +222,27 @@ class LoopClosureDetector:
 
     def step(self, descriptor: torch.Tensor, position: np.ndarray | torch.Tensor,
              motion: np.ndarray | torch.Tensor | None = None) -> LoopClosureMatch | None:
-        """Query, then store the current step. Returns the match when ``score >= alpha``, else None."""
+        """Query, then store the current step (its best score and recalled step go to ``scores`` /
+        ``recalled``, whatever alpha). Returns the match when ``score >= alpha``, else None."""
         prog = self._next_progress(motion)
         score, match = self._query(descriptor, position, prog)
         t = self._n
         self._add(descriptor, position, prog)
+        self.scores.append(score)
+        self.recalled.append(match)
         if match >= 0 and score >= self.alpha:
             return LoopClosureMatch(step=t, match=match, score=score)
         return None
+
+
+#: the label radius of the Figure-6 protocol: a recalled step is a true loop closure within 1 m (true poses)
+LABEL_RADIUS_M: float = 1.0
+
+
+def match_labels(pose: np.ndarray, recalled: np.ndarray, radius_m: float = LABEL_RADIUS_M) -> np.ndarray:
+    """(T,) bool: the step ``recalled[b]`` (-1: none) lies within ``radius_m`` metres of step b on the true poses
+    pose (T, >=2) (the "match" labels of ``evaluation.fig6.frame_labels``)."""
+    a = np.asarray(recalled, dtype=np.int64)
+    p = np.asarray(pose, dtype=np.float64)
+    d = np.linalg.norm(p[np.maximum(a, 0), :2] - p[:, :2], axis=1)
+    return (a >= 0) & (d < radius_m)

@@ -4,7 +4,9 @@ Batches (data_modules/triplets.py): ``anchor``, ``positive``, ``negative`` (B,3,
 ``negative`` of shape (B,K,3,S,S) (``data.n_negatives=K``) is mined online: each triplet uses its negative nearest
 to the anchor in embedding space (chosen without gradient), the loss is still Eq. 3 on (anchor, positive, that one).
 Distance ``mse`` (paper: mean squared difference of the 128-D embeddings) or ``l1`` (authors).
-Metrics: ``stage/loss`` and ``stage/triplet_acc`` = fraction of triplets with D(a, p) < D(a, n). With ``figures``
+Metrics: ``stage/loss`` and ``stage/triplet_acc`` = fraction of triplets with D(a, p) < D(a, n) (epoch means over
+every rank: ``sync_dist`` / torchmetrics). The paper's own evaluation of the PU is loop-closure AP (Figure 6,
+``esm-lit evaluate fig6``); the triplet accuracy is its training-time proxy. With ``figures``
 (default) every validation epoch writes the distance histograms, example triplets and a per-triplet table into
 ``<default_root_dir>/figures/`` and logs the figures (``pu_figures.py``; rank 0's share of the triplets).
 """
@@ -70,7 +72,8 @@ class PlaceUnitSystem(L.LightningModule):
             self._keep_for_figures(batch, mined, d_pos, d_neg, shown)
         acc = getattr(self, f"{stage}_acc")
         acc.update(correct.detach())
-        self.log(f"{stage}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True, batch_size=B)
+        self.log(f"{stage}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True, batch_size=B,
+                 sync_dist=True)
         self.log(f"{stage}/triplet_acc", acc, on_step=False, on_epoch=True, prog_bar=stage == "val", batch_size=B)
         return loss
 

@@ -65,3 +65,13 @@ def seen_windows(batch: dict, size: int, cell: float) -> torch.Tensor | None:
         win = world_windows(batch["global_free_at"][0, k].float(), poses[ts], origin, wcell, size, cell)
         out[ts] = torch.maximum(out[ts], win.to(out.dtype))
     return out
+
+
+def seen_world_map(batch: dict, t: int) -> torch.Tensor:
+    """The world-frame GT (Hg,Wg) of what had been seen after t steps of a LongEpisodeDataModule batch:
+    ``global_free_at`` of t when the episode stores it, else the whole episode's ``global_free`` (Table I's
+    ``gt="seen"``, ``evaluation.table1.gt_world_map``)."""
+    steps = batch["global_free_steps"][0].tolist() if "global_free_steps" in batch else []
+    if t in steps:
+        return batch["global_free_at"][0, steps.index(t)]
+    return batch["global_free"][0]

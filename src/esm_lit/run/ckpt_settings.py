@@ -1,0 +1,109 @@
+"""A checkpoint's saved hyperparameters against the config a run composes.
+
+* Resume (``esm-lit fit`` continuing from ``last.ckpt``): any model or data setting that differs from the one the
+  checkpoint was trained with fails, naming every key, unless the run starts afresh (``resume=false``).
+* Evaluation (``esm-lit validate|test|predict ckpt_path=...``): the model is built with the checkpoint's settings,
+  so an experiment config need not repeat them; a setting given explicitly on the command line that disagrees with
+  the checkpoint fails, naming the key (testing a λ = 0.5 checkpoint with ``model.lam=0.9`` would otherwise report
+  0.5's numbers under 0.9's name).
+
+Keys that name other checkpoints or files (``*_ckpt``, ``init_from``, ``*_path``) are where weights came from, not
+settings: they are neither compared nor copied.
+"""
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, Iterable
+
+from omegaconf import DictConfig, OmegaConf
+
+
+class SettingsMismatch(ValueError):
+    """The config disagrees with the checkpoint's saved hyperparameters."""
+
+
+def _is_source_key(key: str) -> bool:
+    return key.endswith("_ckpt") or key == "init_from" or key.endswith("_path")
+
+
+def _plain(v: Any) -> Any:
+    """Comparable plain form: tuples -> lists, DictConfig/ListConfig -> containers, ints as floats."""
+    if isinstance(v, (DictConfig,)) or OmegaConf.is_list(v):
+        v = OmegaConf.to_container(v, resolve=True)
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in sorted(v.items())}
+    if isinstance(v, bool) or v is None or isinstance(v, str):
+        return v
+    if isinstance(v, (int, float)):
+        return float(v)
+    return v
+
+
+def _same(a: Any, b: Any) -> bool:
+    a, b = _plain(a), _plain(b)
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0)
+    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)
+
+
+def differences(saved: dict[str, Any], current: dict[str, Any]) -> list[tuple[str, Any, Any]]:
+    """(key, saved value, current value) for every setting present in both that differs."""
+    out = []
+    for k in sorted(set(saved) & set(current)):
+        if _is_source_key(k):
+            continue
+        if not _same(saved[k], current[k]):
+            out.append((k, saved[k], current[k]))
+    return out
+
+
+def _fmt(diffs: Iterable[tuple[str, Any, Any]], prefix: str) -> str:
+    return "; ".join(f"{prefix}{k}={cur!r} but the checkpoint has {k}={old!r}" for k, old, cur in diffs)
+
+
+def check_resume(ckpt_path: str, checkpoint: dict[str, Any], model_hparams: dict[str, Any],
+                 data_hparams: dict[str, Any] | None = None) -> None:
+    """Raise SettingsMismatch naming every model/data setting that differs from the checkpoint's."""
+    diffs = [("model.", d) for d in differences(checkpoint.get("hyper_parameters") or {}, model_hparams)]
+    if data_hparams is not None:
+        diffs += [("data.", d) for d in differences(checkpoint.get("datamodule_hyper_parameters") or {},
+                                                     data_hparams)]
+    if diffs:
+        text = "; ".join(_fmt([d], p) for p, d in diffs)
+        raise SettingsMismatch(f"cannot resume from {ckpt_path}: {text}. Run with the checkpoint's settings, or "
+                               f"start afresh with resume=false (or another run_name)")
+
+
+def explicit_model_keys(task_overrides: Iterable[str]) -> set[str]:
+    """Model keys set on the command line (``model.lam=0.9``, ``+model.x=1``), from Hydra's task overrides."""
+    keys = set()
+    for o in task_overrides:
+        key = o.split("=", 1)[0].lstrip("+~")
+        if key.startswith("model."):
+            keys.add(key.split(".")[1])
+    return keys
+
+
+def model_node_for_checkpoint(node: DictConfig, ckpt_path: str, checkpoint: dict[str, Any], accepted: set[str],
+                              explicit: set[str], eval_settings: Iterable[str] = ()) -> DictConfig:
+    """``node`` with the checkpoint's saved settings for every key the class accepts and the user did not set;
+    SettingsMismatch when an explicit one disagrees, except for ``eval_settings`` (the class's ``EVAL_SETTINGS``:
+    inference-time settings such as loop-closure masks, which an explicit override may change)."""
+    saved = {k: v for k, v in (checkpoint.get("hyper_parameters") or {}).items()
+             if k in accepted and not _is_source_key(k)}
+    current = OmegaConf.to_container(node, resolve=True)
+    free = set(eval_settings)
+    clashes = [d for d in differences(saved, current) if d[0] in explicit and d[0] not in free]
+    if clashes:
+        raise SettingsMismatch(f"{_fmt(clashes, 'model.')} ({ckpt_path}): drop the override to use the "
+                               f"checkpoint's value")
+    follow = {k: v for k, v in saved.items() if k not in explicit}
+    merged = OmegaConf.create(OmegaConf.to_container(node, resolve=True))
+    return OmegaConf.merge(merged, OmegaConf.create(_containers(follow)))
+
+
+def _containers(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
