@@ -2,8 +2,12 @@
 
 * ``split_episodes(root, split)`` lists a split's episode folders and checks that every episode's world belongs to
   that split in the manifest (so no world leaks between train/val/test).
-* ``EpisodeStore`` opens episodes lazily (memory-mapped) in whichever process reads them; it pickles empty, so
-  DataLoader workers open their own maps.
+* ``split_episodes`` verifies every episode of the split once per process (``esm_lit.episodes.verify_episode``:
+  CRC-32 of every array, meta fields, the array contract), so a corrupted or malformed episode is an EpisodeError
+  naming it before any training step.
+* ``EpisodeStore`` opens episodes lazily (memory-mapped) in whichever process reads them; it pickles without its
+  maps (DataLoader workers open their own) but with the parent's verification records, so a worker re-verifies
+  only an episode whose files changed since.
 * ``EpochSampler`` is a ``DistributedSampler`` (so Lightning never swaps it out under DDP): the order is a function
   of (seed, epoch) only, and it yields ``epoch * n + i`` so datasets can seed per-epoch sampling (triplets) without
   shared state between workers.
@@ -23,7 +27,8 @@ import torch
 import torch.distributed as dist
 from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
-from esm_lit.episodes import EpisodeError, episode_dirs, read_episode, read_manifest, read_meta
+from esm_lit.episodes import EpisodeError, episode_dirs, read_episode, read_manifest
+from esm_lit.episodes.format import trust_verified, verified_keys, verify_episode
 
 
 def check_root(root: str | os.PathLike | None, key: str = "data.root") -> Path:
@@ -38,10 +43,11 @@ def check_root(root: str | os.PathLike | None, key: str = "data.root") -> Path:
 
 
 def split_episodes(root: Path, split: str) -> tuple[list[Path], list[dict[str, Any]]]:
-    """Episode folders and metas of one split; EpisodeError if an episode's world is not in ``split``."""
+    """Episode folders and metas of one split, every episode verified (once per process and file identity);
+    EpisodeError naming the episode if one is corrupted or malformed, or its world is not in ``split``."""
     manifest = read_manifest(root)
     folders = episode_dirs(root, split)
-    metas = [read_meta(f) for f in folders]
+    metas = [verify_episode(f) for f in folders]
     worlds = manifest["worlds"]
     for folder, meta in zip(folders, metas):
         name = meta.get("world", {}).get("name")
@@ -55,9 +61,11 @@ def split_episodes(root: Path, split: str) -> tuple[list[Path], list[dict[str, A
 class EpisodeStore:
     """Lazily memory-mapped episodes, one cache per process. ``arrays(i)`` -> {name: read-only ndarray}."""
 
-    def __init__(self, folders: list[Path], metas: list[dict[str, Any]]):
+    def __init__(self, folders: list[Path], metas: list[dict[str, Any]] | None = None):
+        """folders: episode folders; metas: ignored (kept for callers that pass them), every episode's verified
+        meta.json is used (no cost for episodes that ``split_episodes`` verified in this process)."""
         self.folders = list(folders)
-        self.metas = list(metas)
+        self.metas = [verify_episode(f) for f in self.folders]
         self._cache: dict[int, dict[str, np.ndarray]] = {}
 
     def __len__(self) -> int:
@@ -82,7 +90,12 @@ class EpisodeStore:
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
         state["_cache"] = {}
+        state["_verified"] = verified_keys(self.folders)
         return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        trust_verified(state.pop("_verified", {}))
+        self.__dict__.update(state)
 
 
 def frames_to_tensor(frames: np.ndarray, size: int) -> torch.Tensor:

@@ -60,7 +60,7 @@ class EpisodeWindowDataset(Dataset):
             if window > k:
                 raise EpisodeError(f"{folder}: data.window={window} is longer than the stored window_accum "
                                    f"(k={k} steps)")
-            starts = np.load(folder / "window_starts.npy")
+            starts = self.store.arrays(e)["window_starts"]  # verified: within [0, n_steps - k]
             self.index += [(e, int(s), w) for w, s in enumerate(starts)]
         if not self.index:
             raise EpisodeError(f"{root / split}: split {split!r} has no windows of {window} steps")

@@ -5,6 +5,11 @@ It is written into a temporary sibling folder and renamed into place, so a reade
 ``meta.json`` records every array's dtype, shape and CRC-32, so truncation and corruption raise
 ``EpisodeError`` naming the file. docs/episode_format.md is the user-facing description.
 
+``read_episode`` verifies an episode (CRC-32 of every array, the meta fields, the array contract of
+``validate_arrays``) the first time a process opens it, memory-mapped or not; the result is cached by file identity
+(path, size, mtime_ns, inode of ``meta.json`` and of every array file), so each episode costs one read per process
+and a file changed afterwards is verified again.
+
 Arrays (T = steps, N = local map side in cells, H x W = camera image):
 
 =================  ==========  ============  ====================================================================
@@ -33,14 +38,18 @@ Free-fraction maps: 255 = the whole cell was seen free by the laser, 0 = unknown
 """
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
+import math
 import os
 import shutil
 import uuid
 import zlib
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -100,7 +109,8 @@ class Episode:
 
 
 def validate_arrays(arrays: dict[str, np.ndarray], where: str = "episode") -> None:
-    """Check names, dtypes, ranks and that per-step arrays agree on T; raise EpisodeError naming ``where``."""
+    """Check names, dtypes, ranks, that per-step arrays agree on T, finite poses/egomotion, window starts within the
+    episode and the world-frame maps alike; raise EpisodeError naming ``where`` and the array."""
     for name, (dtype, ndim, required) in ARRAY_SPECS.items():
         if name not in arrays:
             if required:
@@ -130,14 +140,30 @@ def validate_arrays(arrays: dict[str, np.ndarray], where: str = "episode") -> No
     if arrays["accum_map"].shape[1:] != n or n[0] != n[1]:
         raise EpisodeError(f"{where}: local_map {arrays['local_map'].shape} and accum_map "
                            f"{arrays['accum_map'].shape} must be (T, N, N) alike")
+    if "place_label" in arrays and arrays["place_label"].size and arrays["place_label"].min() < -1:
+        raise EpisodeError(f"{where}: array 'place_label' has values below -1 (-1 = no decal)")
     if ("window_starts" in arrays) != ("window_accum" in arrays):
         raise EpisodeError(f"{where}: window_starts and window_accum come together")
     if "window_accum" in arrays:
         ws, wa = arrays["window_starts"], arrays["window_accum"]
-        if wa.shape[0] != ws.shape[0] or wa.shape[2:] != n:
-            raise EpisodeError(f"{where}: window_accum {wa.shape} must be (W={ws.shape[0]}, k, {n[0]}, {n[1]})")
-        if ws.size and (ws.min() < 0 or ws.max() + wa.shape[1] > T):
-            raise EpisodeError(f"{where}: window_starts run past the episode's {T} steps")
+        if wa.shape[0] != ws.shape[0] or wa.shape[1] < 1 or wa.shape[2:] != n:
+            raise EpisodeError(f"{where}: window_accum {wa.shape} must be (W={ws.shape[0]}, k >= 1, {n[0]}, {n[1]})")
+        if ws.size and (ws.min() < 0 or int(ws.max()) + wa.shape[1] > T):
+            raise EpisodeError(f"{where}: array 'window_starts' holds starts outside [0, {T - wa.shape[1]}] "
+                               f"(min {int(ws.min())}, max {int(ws.max())}; windows of {wa.shape[1]} steps in "
+                               f"{T} steps)")
+    if ("global_free_steps" in arrays) != ("global_free_at" in arrays):
+        raise EpisodeError(f"{where}: global_free_steps and global_free_at come together")
+    g = arrays["global_free"].shape if "global_free" in arrays else None
+    if "occupancy" in arrays and g is not None and arrays["occupancy"].shape != g:
+        raise EpisodeError(f"{where}: occupancy {arrays['occupancy'].shape} and global_free {g} must be alike")
+    if "global_free_at" in arrays:
+        st, at = arrays["global_free_steps"], arrays["global_free_at"]
+        if at.shape[0] != st.shape[0] or (g is not None and at.shape[1:] != g):
+            raise EpisodeError(f"{where}: global_free_at {at.shape} must be (K={st.shape[0]}, Hg, Wg) like "
+                               f"global_free {g}")
+        if st.size and (st.min() < 0 or st.max() > T or (np.diff(st.astype(np.int64)) <= 0).any()):
+            raise EpisodeError(f"{where}: array 'global_free_steps' must increase strictly within [0, {T}]")
 
 
 def _crc(a: np.ndarray) -> int:
@@ -146,49 +172,194 @@ def _crc(a: np.ndarray) -> int:
 
 def _write_json_atomic(path: Path, obj: Any) -> None:
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=1, sort_keys=True)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as f:
+            json.dump(obj, f, indent=1, sort_keys=True)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Writing, with locks: a writer holds an exclusive flock on its own temporary folder while it fills it (so a stale
+# one, whose writer died, can be told from a live one), and on the parent folder while it swaps the new episode in
+# (so two writers of the same episode leave one complete episode and no leftovers). flock needs no lock files.
+# ----------------------------------------------------------------------------------------------------------------
+TMP_PREFIX, OLD_PREFIX = ".tmp-", ".old-"
+
+
+@contextmanager
+def _dir_lock(path: Path, blocking: bool = True) -> Iterator[bool]:
+    """Exclusive flock on the folder ``path``; yields False when ``blocking=False`` and another process holds it.
+    Filesystems without flock (some network mounts) yield True without a lock."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+        except BlockingIOError:
+            yield False
+            return
+        except OSError as e:
+            if e.errno not in (errno.ENOLCK, errno.EINVAL, errno.EBADF, errno.EOPNOTSUPP):
+                raise
+        yield True
+    finally:
+        os.close(fd)
 
 
 def write_episode(episode: Episode, folder: str | os.PathLike) -> Path:
-    """Write ``episode`` atomically to ``folder`` (replacing an existing one). Returns the folder path."""
+    """Write ``episode`` atomically to ``folder`` (replacing an existing one). Returns the folder path.
+
+    Safe against a concurrent writer of the same folder: the last one to finish wins, no ``.tmp-``/``.old-``
+    folder is left. On any error (e.g. a full disk) the temporary folder is removed and ``folder`` is unchanged.
+    """
     folder = Path(folder)
     validate_arrays(episode.arrays, where=str(folder))
     for key in ("episode_id", "world", "split", "sensor"):
         if key not in episode.meta:
             raise EpisodeError(f"{folder}: meta lacks required key {key!r}")
     folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = folder.with_name(f".tmp-{folder.name}-{uuid.uuid4().hex[:8]}")
+    tmp = folder.with_name(f"{TMP_PREFIX}{folder.name}-{uuid.uuid4().hex[:8]}")
     tmp.mkdir()
     try:
-        entries = {}
-        for name, a in episode.arrays.items():
-            a = np.ascontiguousarray(a)
-            np.save(tmp / f"{name}.npy", a, allow_pickle=False)
-            entries[name] = {"dtype": str(a.dtype), "shape": list(a.shape), "crc32": _crc(a)}
-        meta = dict(episode.meta)
-        meta["format_version"] = FORMAT_VERSION
-        meta["n_steps"] = int(episode.arrays["pose"].shape[0])
-        meta["arrays"] = entries
-        _write_json_atomic(tmp / "meta.json", meta)
-        if folder.exists():
-            old = folder.with_name(f".old-{folder.name}-{uuid.uuid4().hex[:8]}")
-            os.rename(folder, old)
-            os.rename(tmp, folder)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, folder)
+        with _dir_lock(tmp):
+            entries = {}
+            for name, a in episode.arrays.items():
+                a = np.ascontiguousarray(a)
+                np.save(tmp / f"{name}.npy", a, allow_pickle=False)
+                entries[name] = {"dtype": str(a.dtype), "shape": list(a.shape), "crc32": _crc(a)}
+            meta = dict(episode.meta)
+            meta["format_version"] = FORMAT_VERSION
+            meta["n_steps"] = int(episode.arrays["pose"].shape[0])
+            meta["arrays"] = entries
+            _write_json_atomic(tmp / "meta.json", meta)
+            with _dir_lock(folder.parent):
+                if folder.exists() or folder.is_symlink():
+                    old = folder.with_name(f"{OLD_PREFIX}{folder.name}-{uuid.uuid4().hex[:8]}")
+                    os.rename(folder, old)
+                    os.rename(tmp, folder)
+                    if old.is_symlink():
+                        old.unlink()
+                    else:
+                        shutil.rmtree(old, ignore_errors=True)
+                else:
+                    os.rename(tmp, folder)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return folder
 
 
+def remove_stale(parent: str | os.PathLike) -> list[Path]:
+    """Remove the ``.tmp-*`` / ``.old-*`` folders that ``write_episode`` left in ``parent`` when its process died
+    (a live writer's folders are kept: they are locked). Returns the removed paths."""
+    parent = Path(parent)
+    removed: list[Path] = []
+    if not parent.is_dir():
+        return removed
+    for p in sorted(parent.iterdir()):
+        if p.is_symlink() or not p.is_dir():
+            continue
+        if p.name.startswith(TMP_PREFIX):
+            with _dir_lock(p, blocking=False) as free:
+                if free:
+                    shutil.rmtree(p, ignore_errors=True)
+                    removed.append(p)
+        elif p.name.startswith(OLD_PREFIX):
+            with _dir_lock(parent):          # an .old- folder lives only inside a writer's swap
+                if p.exists():
+                    shutil.rmtree(p, ignore_errors=True)
+                    removed.append(p)
+    return removed
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Reading and verification
+# ----------------------------------------------------------------------------------------------------------------
+MAX_STEPS = 10**9  # n_steps above this is a corrupted meta.json, not an episode
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def check_meta(meta: Any, path: str | os.PathLike) -> None:
+    """Check the fields of a loaded ``meta.json`` (format_version, episode_id, split, world.name, sensor, n_steps,
+    the arrays table, global_map); EpisodeError naming ``path`` and the field."""
+    path = str(path)
+    if not isinstance(meta, dict):
+        raise EpisodeError(f"{path}: not a JSON object")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise EpisodeError(f"{path}: format_version {meta.get('format_version')!r}, this esm_lit reads "
+                           f"{FORMAT_VERSION}")
+    for key in ("episode_id", "split"):
+        if not isinstance(meta.get(key), str) or not meta[key]:
+            raise EpisodeError(f"{path}: field {key!r} must be a non-empty string, got {meta.get(key)!r}")
+    if not isinstance(meta.get("world"), dict) or not isinstance(meta["world"].get("name"), str):
+        raise EpisodeError(f"{path}: field 'world' must be an object with a string 'name', got {meta.get('world')!r}")
+    sensor = meta.get("sensor")
+    if not isinstance(sensor, dict):
+        raise EpisodeError(f"{path}: field 'sensor' must be an object, got {sensor!r}")
+    for key in ("map_size", "accum_window"):
+        if key in sensor and not (_is_int(sensor[key]) and sensor[key] >= 1):
+            raise EpisodeError(f"{path}: field 'sensor.{key}' must be a positive integer, got {sensor[key]!r}")
+    for key in ("map_extent_m", "hfov_deg"):
+        if key in sensor and not (_is_num(sensor[key]) and sensor[key] > 0):
+            raise EpisodeError(f"{path}: field 'sensor.{key}' must be a positive number, got {sensor[key]!r}")
+    if "image_size" in sensor:
+        im = sensor["image_size"]
+        if not (isinstance(im, list) and len(im) == 2 and all(_is_int(v) and v >= 1 for v in im)):
+            raise EpisodeError(f"{path}: field 'sensor.image_size' must be [H, W] positive integers, got {im!r}")
+    gm = meta.get("global_map")
+    if gm is not None:
+        if not isinstance(gm, dict):
+            raise EpisodeError(f"{path}: field 'global_map' must be an object, got {gm!r}")
+        o = gm.get("origin")
+        if "origin" in gm and not (isinstance(o, list) and len(o) == 2 and all(_is_num(v) for v in o)):
+            raise EpisodeError(f"{path}: field 'global_map.origin' must be [x0, y0] finite numbers, got {o!r}")
+        if "cell_m" in gm and not (_is_num(gm["cell_m"]) and gm["cell_m"] > 0):
+            raise EpisodeError(f"{path}: field 'global_map.cell_m' must be a positive number, got {gm['cell_m']!r}")
+    table = meta.get("arrays")
+    if not isinstance(table, dict):
+        raise EpisodeError(f"{path}: no 'arrays' table")
+    for name, (dtype, ndim, required) in ARRAY_SPECS.items():
+        if name not in table:
+            if required:
+                raise EpisodeError(f"{path}: field 'arrays' lacks the required array {name!r}")
+            continue
+        e = table[name]
+        f = f"{path}: field 'arrays.{name}"
+        if not isinstance(e, dict):
+            raise EpisodeError(f"{f}' must be an object with dtype, shape, crc32, got {e!r}")
+        if e.get("dtype") != dtype:
+            raise EpisodeError(f"{f}.dtype' is {e.get('dtype')!r}, the format says {dtype!r}")
+        sh = e.get("shape")
+        if not (isinstance(sh, list) and len(sh) == ndim and all(_is_int(v) and 0 <= v <= 2**40 for v in sh)):
+            raise EpisodeError(f"{f}.shape' must be {ndim} non-negative integers, got {sh!r}")
+        c = e.get("crc32")
+        if not (_is_int(c) and 0 <= c < 2**32):
+            raise EpisodeError(f"{f}.crc32' must be an unsigned 32-bit integer, got {c!r}")
+    unknown = sorted(set(table) - set(ARRAY_SPECS))
+    if unknown:
+        raise EpisodeError(f"{path}: field 'arrays' names unknown arrays {unknown}")
+    T = meta.get("n_steps")
+    if not (_is_int(T) and 1 <= T <= MAX_STEPS):
+        raise EpisodeError(f"{path}: field 'n_steps' must be an integer in [1, {MAX_STEPS}], got {T!r}")
+    for name in PER_STEP:
+        if name in table and table[name]["shape"][0] != T:
+            raise EpisodeError(f"{path}: field 'arrays.{name}.shape' has {table[name]['shape'][0]} steps, "
+                               f"n_steps is {T}")
+
+
 def read_meta(folder: str | os.PathLike) -> dict[str, Any]:
-    """Read and check ``meta.json`` of an episode folder; EpisodeError naming the file on any problem."""
+    """Read and check ``meta.json`` of an episode folder (``check_meta``); EpisodeError naming the file."""
     path = Path(folder) / "meta.json"
     try:
         with open(path) as f:
@@ -197,12 +368,87 @@ def read_meta(folder: str | os.PathLike) -> dict[str, Any]:
         raise EpisodeError(f"{path}: missing (not an episode folder, or an unfinished write)") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise EpisodeError(f"{path}: not valid JSON ({e})") from None
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise EpisodeError(f"{path}: format_version {meta.get('format_version')!r}, this esm_lit reads "
-                           f"{FORMAT_VERSION}")
-    if not isinstance(meta.get("arrays"), dict):
-        raise EpisodeError(f"{path}: no 'arrays' table")
+    except (IsADirectoryError, NotADirectoryError, PermissionError) as e:
+        raise EpisodeError(f"{path}: unreadable ({e.strerror})") from None
+    check_meta(meta, path)
     return meta
+
+
+#: realpath of an episode folder -> identity of its files when it was last verified in this process
+_VERIFIED: dict[str, tuple] = {}
+
+
+def _identity(folder: Path, table: dict[str, Any]) -> tuple:
+    """(name, size, mtime_ns, inode) of meta.json and every listed array file; EpisodeError for a missing one or a
+    file that is not inside ``folder`` (a symlink out of the episode)."""
+    real = folder.resolve()
+    out = []
+    for name in ("meta.json", *(f"{n}.npy" for n in sorted(table))):
+        p = folder / name
+        try:
+            rp = p.resolve(strict=True)
+            st = os.stat(rp)
+        except FileNotFoundError:
+            raise EpisodeError(f"{p}: missing") from None
+        except OSError as e:
+            raise EpisodeError(f"{p}: unreadable ({e.strerror})") from None
+        if rp.parent != real:
+            raise EpisodeError(f"{p}: points outside its episode folder (to {rp})")
+        out.append((name, st.st_size, st.st_mtime_ns, st.st_ino))
+    return tuple(out)
+
+
+def _load(path: Path, spec: dict[str, Any], mmap: bool) -> np.ndarray:
+    try:
+        a = np.load(path, mmap_mode="r" if mmap else None, allow_pickle=False)
+    except FileNotFoundError:
+        raise EpisodeError(f"{path}: missing") from None
+    except (ValueError, OSError, EOFError) as e:
+        raise EpisodeError(f"{path}: unreadable or truncated ({e})") from None
+    if not isinstance(a, np.ndarray) or str(a.dtype) != spec["dtype"] or list(a.shape) != list(spec["shape"]):
+        raise EpisodeError(f"{path}: dtype {getattr(a, 'dtype', None)} shape {list(getattr(a, 'shape', []))} "
+                           f"disagree with meta.json ({spec['dtype']} {spec['shape']})")
+    return a
+
+
+def verify_episode(folder: str | os.PathLike) -> dict[str, Any]:
+    """Fully check an episode once per process: meta fields, every array's CRC-32, ``validate_arrays``. Cached by
+    the identity of its files (path, size, mtime_ns, inode), so a second call costs a few ``stat``s. Returns the
+    meta (with its ``arrays`` table). EpisodeError naming the folder/file and the field."""
+    folder = Path(folder)
+    meta = read_meta(folder)
+    table = meta["arrays"]
+    key = _identity(folder, table)
+    real = str(folder.resolve())
+    if _VERIFIED.get(real) == key:
+        return meta
+    arrays = {}
+    for name, spec in table.items():
+        path = folder / f"{name}.npy"
+        a = _load(path, spec, mmap=True)
+        if _crc(a) != spec["crc32"]:
+            raise EpisodeError(f"{path}: checksum mismatch (corrupted file)")
+        arrays[name] = a
+    validate_arrays(arrays, where=str(folder))
+    _VERIFIED[real] = key
+    return meta
+
+
+def verified_keys(folders: list[str | os.PathLike]) -> dict[str, tuple]:
+    """This process's verification records of ``folders`` (to hand to worker processes: ``trust_verified``)."""
+    out = {}
+    for f in folders:
+        real = str(Path(f).resolve())
+        if real in _VERIFIED:
+            out[real] = _VERIFIED[real]
+    return out
+
+
+def trust_verified(keys: dict[str, tuple]) -> None:
+    """Adopt verification records made by a parent process; a file changed since (other identity) is verified
+    again when opened."""
+    for real, key in keys.items():
+        _VERIFIED.setdefault(real, key)
 
 
 def read_episode(folder: str | os.PathLike, names: list[str] | None = None, mmap: bool = False,
@@ -210,34 +456,21 @@ def read_episode(folder: str | os.PathLike, names: list[str] | None = None, mmap
     """Read an episode folder.
 
     names: arrays to load (default all). mmap: memory-map the arrays (read-only) instead of loading them.
-    verify: check CRC-32 checksums (default: True unless ``mmap``). Shapes and dtypes are always checked.
+    verify: check the whole episode first (``verify_episode``: CRC-32s, meta fields, array contract; once per
+    process and file identity), default True; False checks only meta.json and each loaded array's dtype/shape
+    (and the array contract when all arrays are loaded).
     Raises EpisodeError naming the file for a missing, truncated, corrupted or inconsistent array.
     """
     folder = Path(folder)
-    meta = read_meta(folder)
-    if verify is None:
-        verify = not mmap
+    meta = verify_episode(folder) if verify is None or verify else read_meta(folder)
     table = meta["arrays"]
     wanted = list(table) if names is None else list(names)
     arrays: dict[str, np.ndarray] = {}
     for name in wanted:
         if name not in table:
             raise EpisodeError(f"{folder / 'meta.json'}: episode has no array {name!r}")
-        path = folder / f"{name}.npy"
-        spec = table[name]
-        try:
-            a = np.load(path, mmap_mode="r" if mmap else None, allow_pickle=False)
-        except FileNotFoundError:
-            raise EpisodeError(f"{path}: missing") from None
-        except (ValueError, OSError, EOFError) as e:
-            raise EpisodeError(f"{path}: unreadable or truncated ({e})") from None
-        if str(a.dtype) != spec["dtype"] or list(a.shape) != list(spec["shape"]):
-            raise EpisodeError(f"{path}: dtype {a.dtype} shape {list(a.shape)} disagree with meta.json "
-                               f"({spec['dtype']} {spec['shape']})")
-        if verify and _crc(a) != spec["crc32"]:
-            raise EpisodeError(f"{path}: checksum mismatch (corrupted file)")
-        arrays[name] = a
-    if names is None:
+        arrays[name] = _load(folder / f"{name}.npy", table[name], mmap)
+    if names is None and verify is False:
         validate_arrays(arrays, where=str(folder))
     meta = {k: v for k, v in meta.items() if k != "arrays"}
     return Episode(arrays=arrays, meta=meta)
@@ -246,7 +479,10 @@ def read_episode(folder: str | os.PathLike, names: list[str] | None = None, mmap
 def is_complete(folder: str | os.PathLike, verify: bool = True) -> bool:
     """True when ``folder`` holds a readable, checksum-valid episode (used to skip finished work)."""
     try:
-        read_episode(folder, verify=verify)
+        if verify:
+            verify_episode(folder)
+        else:
+            read_episode(folder, verify=False)
         return True
     except EpisodeError:
         return False

@@ -12,26 +12,36 @@ Splits are by world (a world's episodes all go to its split); the manifest recor
 World names are sim.presets names or ``sdf:<path>`` (a Gazebo SDF file, sim/sdf.py; split "train" unless
 ``dataset.splits`` says otherwise). ``layout=twod3ds`` also writes every episode in the 2D3DS folder layout
 (episodes/twod3ds_layout.py).
+
+Safety: a run holds an flock on ``out_dir`` (a second generator on the same folder waits for it), removes the
+temporary folders that a killed run left (``.tmp-*``/``.old-*``, format.remove_stale), refuses to start when the
+disk cannot hold even the episodes' frames and maps, and reports a full disk, or a worker process that cannot
+start, in one line (exit 1) keeping every finished episode; a re-run finishes the rest.
 """
 from __future__ import annotations
 
+import errno
 import functools
 import hashlib
 import json
 import multiprocessing as mp
 import os
 import re
+import shutil
 import sys
 import time
 import zlib
+from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from esm_lit.episodes.format import FORMAT_VERSION, Episode, is_complete, read_meta, write_episode
-from esm_lit.episodes.manifest import write_manifest
+from esm_lit.episodes.format import (FORMAT_VERSION, Episode, _dir_lock, is_complete, read_meta, remove_stale,
+                                     write_episode)
+from esm_lit.episodes.manifest import check_name, write_manifest
 
 SPLITS = ("train", "val", "test")
 
@@ -269,18 +279,104 @@ class _Obj:
         self.__dict__.update(d)
 
 
+class GenerateError(RuntimeError):
+    """A run that stopped (full disk, a worker that cannot start); the message is one line for the user."""
+
+
+#: why this worker process could not start (set by _worker_init, raised by the first job it gets)
+_INIT_ERROR: str | None = None
+
+
 def _worker_init() -> None:
-    import cv2
-    import numba
-    cv2.setNumThreads(0)
-    numba.set_num_threads(1)
+    """Worker setup (one OpenCV / numba thread). Never raises (a raising initializer breaks the pool with the
+    child's traceback on stderr); a failure is raised by the worker's first job instead, so it reaches the parent."""
+    global _INIT_ERROR
+    try:
+        import cv2
+        import numba
+        cv2.setNumThreads(0)
+        numba.set_num_threads(1)
+    except BaseException as e:  # noqa: BLE001 - reported by _run_job
+        _INIT_ERROR = f"{type(e).__name__}: {e}"
 
 
 def _run_job(args: tuple[EpisodeJob, dict, int, str | None]) -> tuple[str, float]:
     job, d, batch, twod3ds_out = args
+    if _INIT_ERROR is not None:
+        raise GenerateError(f"a worker process could not start: {_INIT_ERROR}")
     t0 = time.perf_counter()
-    write_episode(make_episode(job, d, batch, twod3ds_out), job.folder)
+    try:
+        write_episode(make_episode(job, d, batch, twod3ds_out), job.folder)
+    except OSError as e:
+        if e.filename is None:  # a failed write() names no file: name the episode
+            raise OSError(e.errno, e.strerror or str(e), job.folder) from None
+        raise
     return job.episode_id, time.perf_counter() - t0
+
+
+def _run_pool(args: list, workers: int, bar: Any) -> int:
+    """Run the jobs in ``workers`` spawned processes; returns how many finished. The first failure cancels the jobs
+    not yet started, lets running ones finish (their episodes are kept) and is raised with ``episodes_done`` set;
+    a worker that dies or cannot start is a GenerateError, never a respawn loop."""
+    ex = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_worker_init)
+    futures = []
+    try:
+        futures = [ex.submit(_run_job, a) for a in args]
+        pending = set(futures)
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_EXCEPTION)
+            bar.update(sum(f.exception() is None for f in finished))
+            for f in finished:
+                e = f.exception()
+                if isinstance(e, BrokenProcessPool):
+                    raise GenerateError(f"a worker process died before finishing its episode ({e}); its own "
+                                        f"error, if any, is printed above")
+                if e is not None:
+                    raise e
+        return len(futures)
+    except BaseException as e:
+        ex.shutdown(wait=True, cancel_futures=True)
+        e.episodes_done = sum(f.done() and not f.cancelled() and f.exception() is None  # type: ignore
+                              for f in futures)
+        raise
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _episode_bytes(d: dict, steps: int) -> int:
+    """A lower bound of one episode's size on disk (frames, depth, local/accumulated/window maps, poses, scans)."""
+    from esm_lit.config.generate import map_geometry
+    H, W = d["sensor"]["image_size"]
+    m = d["maps"]
+    n, _ = map_geometry(_Obj(m))
+    k, stride = int(m["accum_window"]), int(m["window_stride"])
+    windows = len(range(0, steps - k + 1, stride)) if stride > 0 and steps >= k else 0
+    b = steps * (H * W * 3 + 2 * n * n + 4 * 3 * 8) + windows * k * n * n
+    if d["sensor"]["store_depth"]:
+        b += steps * H * W * 2
+    if d["laser"]["store_ranges"]:
+        b += steps * int(d["laser"]["n_rays"]) * 4
+    return b
+
+
+def _check_free_space(out: Path, d: dict, todo: list[EpisodeJob]) -> None:
+    """OSError(ENOSPC) naming ``out`` when the disk cannot hold the lower bound of the episodes to write."""
+    need = sum(_episode_bytes(d, j.steps) for j in todo)
+    free = shutil.disk_usage(out).free
+    if need > free:
+        raise OSError(errno.ENOSPC, f"not enough free disk space: the {len(todo)} episodes to write need at least "
+                                    f"{need / 1e9:.2f} GB, {free / 1e9:.2f} GB free", str(out))
+
+
+def _remove_stale(out: Path) -> list[Path]:
+    """The temporary folders / files that an earlier, killed run left in ``out`` (its split folders, manifest)."""
+    removed: list[Path] = []
+    for split in SPLITS:
+        removed += remove_stale(out / split)
+    for p in out.glob(".manifest.json.*.tmp"):
+        p.unlink(missing_ok=True)
+        removed.append(p)
+    return removed
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -319,7 +415,7 @@ def plan_jobs(cfg: Any) -> tuple[list[EpisodeJob], dict[str, dict]]:
                                  f"{folder!r}; rename one of them")
             folders[folder] = name
             for i, sd in enumerate(seeds):
-                eid = f"{folder}-{i:03d}"
+                eid = check_name(f"{folder}-{i:03d}", "episode id of", f"dataset.worlds: {name!r}")
                 jobs.append(EpisodeJob(eid, name, split, sd, int(steps), loop, str(root / split / eid), i, folder))
     return jobs, worlds
 
@@ -356,29 +452,52 @@ def _is_current(job: EpisodeJob, shash: str, fingerprint: str, twod3ds_out: str 
 def generate(cfg: Any) -> dict[str, Any]:
     """Run a composed, checked GenerateConfig. Returns {"generated": n, "skipped": n, "manifest": path, ...}."""
     from omegaconf import OmegaConf
-    from tqdm import tqdm
 
-    from esm_lit.config.generate import check_config, map_geometry
+    from esm_lit.config.generate import check_config
     check_config(cfg)
     jobs, worlds = plan_jobs(cfg)
     d = OmegaConf.to_container(cfg.dataset, resolve=True)
     shash = settings_hash(d)
+    out = Path(str(cfg.out_dir))
+    out.mkdir(parents=True, exist_ok=True)
+    with _dir_lock(out, blocking=False) as free:
+        if not free:
+            print(f"esm-lit generate: waiting for the other esm-lit generate writing {out}", file=sys.stderr)
+    with _dir_lock(out):
+        return _generate_locked(cfg, jobs, worlds, d, shash, out)
+
+
+def _generate_locked(cfg: Any, jobs: list[EpisodeJob], worlds: dict, d: dict, shash: str, out: Path) -> dict:
+    from tqdm import tqdm
+
+    from esm_lit.config.generate import map_geometry
+    stale = _remove_stale(out)
     twod3ds_out = str(cfg.out_dir) if cfg.layout == "twod3ds" else None
     todo = [j for j in jobs if not _is_current(j, shash, worlds[j.world]["fingerprint"], twod3ds_out)]
+    _check_free_space(out, d, todo)
     t0 = time.perf_counter()
     args = [(j, d, int(cfg.batch_size), twod3ds_out) for j in todo]
     bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="episodes", unit="ep",
                disable=not cfg.progress, file=sys.stderr)
-    if cfg.workers > 1 and len(todo) > 1:
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(min(cfg.workers, len(todo)), initializer=_worker_init) as pool:
-            for _ in pool.imap_unordered(_run_job, args):
+    done = 0
+    try:
+        if cfg.workers > 1 and len(todo) > 1:
+            done = _run_pool(args, min(int(cfg.workers), len(todo)), bar)
+        else:
+            for a in args:
+                _run_job(a)
+                done += 1
                 bar.update(1)
-    else:
-        for a in args:
-            _run_job(a)
-            bar.update(1)
-    bar.close()
+    except (OSError, GenerateError) as e:
+        done = getattr(e, "episodes_done", done)
+        what = (f"{e.filename}: {e.strerror or e}" if isinstance(e, OSError) and e.filename
+                else str(e).splitlines()[0] if str(e) else type(e).__name__)
+        if isinstance(e, OSError) and e.errno == errno.ENOSPC:
+            what = f"disk full: {what}"
+        raise GenerateError(f"{what}; {done} of {len(todo)} episodes to write were finished and are kept "
+                            f"(run the same command again to finish)") from None
+    finally:
+        bar.close()
     elapsed = time.perf_counter() - t0
     splits = {s: [j.episode_id for j in jobs if j.split == s] for s in SPLITS}
     splits = {s: ids for s, ids in splits.items() if ids}
@@ -400,7 +519,7 @@ def generate(cfg: Any) -> dict[str, Any]:
         from esm_lit.episodes.preview import write_split_previews
         previews = write_split_previews(cfg.out_dir)
     return {"generated": len(todo), "skipped": len(jobs) - len(todo), "manifest": str(path),
-            "seconds": elapsed, "previews": [str(p) for p in previews]}
+            "seconds": elapsed, "previews": [str(p) for p in previews], "stale_removed": [str(p) for p in stale]}
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -456,6 +575,17 @@ def main(argv: list[str]) -> int:
     except ValueError as e:
         print(f"esm-lit generate: {e}", file=sys.stderr)
         return 2
+    except GenerateError as e:
+        print(f"esm-lit generate: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:  # e.g. the manifest or a preview on a full disk
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"esm-lit generate: {where}{e.strerror or e}"
+              + (" (disk full; finished episodes are kept, run again to finish)" if e.errno == errno.ENOSPC else ""),
+              file=sys.stderr)
+        return 1
+    if out["stale_removed"]:
+        print(f"esm-lit generate: removed {len(out['stale_removed'])} temporary folders left by an interrupted run")
     print(f"esm-lit generate: {out['generated']} episodes generated, {out['skipped']} already complete "
           f"({out['seconds']:.1f} s); manifest {out['manifest']}")
     for p in out["previews"]:

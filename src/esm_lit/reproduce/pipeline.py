@@ -187,6 +187,7 @@ def run(argv: list[str]) -> tuple[Path, list[str]]:
     ctx = Context(preset, out, args.get("logger", "wandb"), int(args.get("workers", "2")),
                   int(args.get("seed", str(preset.seed))))
     os.environ.setdefault("WANDB_MODE", "offline")
+    os.environ.setdefault("ESM_LIT_WANDB_GROUP", f"reproduce-{preset.name}/{out.name}")  # one W&B group per pipeline
     os.environ.setdefault("HYDRA_FULL_ERROR", "1")  # a failing stage raises its own error, recorded in the report
     ctx.results.setdefault("_meta", {}).update({"preset": preset.name, "commit": _git_commit(),
                                                 "seed": ctx.seed, "python": sys.version.split()[0]})

@@ -85,9 +85,8 @@ QUICK = ReproducePreset(
         "train_bvu": ["trainer.max_epochs=3", "data.batch_size=8", "model.mapper=small", "model.tbptt_k=8"],
         "pretrain_pu": ["trainer.max_epochs=8", "data.batch_size=32", "model.place_net=small"],
         "pretrain_corrector": ["trainer.max_epochs=2"],
-        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small",
-                          "model.corrector=3dcnn", "model.merge=gated", "trainer.num_sanity_val_steps=0"],
-        "train_lstm_direct": ["trainer.max_epochs=3", "model.mapper=small", "trainer.num_sanity_val_steps=0"],
+        "finetune_esmn": ["trainer.max_epochs=1", "trainer.num_sanity_val_steps=0"],  # settings from the checkpoints
+        "train_lstm_direct": ["trainer.max_epochs=3", "trainer.num_sanity_val_steps=0"],
         "train_cnn3d_direct": ["trainer.max_epochs=3", "trainer.num_sanity_val_steps=0"],
     },
     # about 2 minutes on 2 CPU cores: 3 fits of 24 steps (batch 4) from the pretrained mapper, 4 validations on the
@@ -116,9 +115,8 @@ PAPER = ReproducePreset(
         "train_bvu": ["trainer.max_epochs=20", "model.mapper=paper"],
         "pretrain_pu": ["trainer.max_epochs=15", "model.place_net=paper"],
         "pretrain_corrector": ["trainer.max_epochs=10"],
-        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=paper", "model.place_net=paper",
-                          "model.corrector=3dcnn", "model.merge=gated"],
-        "train_lstm_direct": ["trainer.max_epochs=30", "model.mapper=paper"],
+        "finetune_esmn": ["trainer.max_epochs=1"],  # mapper, merge, place net, corrector from the checkpoints
+        "train_lstm_direct": ["trainer.max_epochs=30"],
         "train_cnn3d_direct": ["trainer.max_epochs=30"],
     },
     sweeps=SweepBudget(lambda_values=(0.1, 0.3, 0.5, 0.7, 0.9), lambda_overrides=("trainer.max_epochs=2",),
@@ -149,9 +147,8 @@ SMOKE = ReproducePreset(
         "train_bvu": ["trainer.max_epochs=1", "data.batch_size=4", "model.mapper=small", "model.tbptt_k=8"],
         "pretrain_pu": ["trainer.max_epochs=1", "data.batch_size=16", "model.place_net=small"],
         "pretrain_corrector": ["trainer.max_epochs=1"],
-        "finetune_esmn": ["trainer.max_epochs=1", "model.mapper=small", "model.place_net=small",
-                          "model.corrector=3dcnn", "model.merge=gated", "trainer.num_sanity_val_steps=0"],
-        "train_lstm_direct": ["trainer.max_epochs=1", "model.mapper=small", "trainer.num_sanity_val_steps=0"],
+        "finetune_esmn": ["trainer.max_epochs=1", "trainer.num_sanity_val_steps=0"],  # settings from the checkpoints
+        "train_lstm_direct": ["trainer.max_epochs=1", "trainer.num_sanity_val_steps=0"],
         "train_cnn3d_direct": ["trainer.max_epochs=1", "trainer.num_sanity_val_steps=0"],
     },
     evals={"table1": ["t_values=[64,160]"], "fig6": ["bow_words=16"]},

@@ -25,12 +25,19 @@ from esm_lit.run.wandb_runs import finish_wandb
 STAGES = ("validate", "test", "predict")
 
 
-def _explicit_model_keys() -> set[str]:
+def _task_overrides() -> list[str] | None:
     try:
         from hydra.core.hydra_config import HydraConfig
-        return explicit_model_keys(HydraConfig.get().overrides.task)
-    except ValueError:  # no HydraConfig: an in-process call, every model key counts as set
-        return {"*"}
+        return list(HydraConfig.get().overrides.task)
+    except ValueError:  # no HydraConfig: an in-process call
+        return None
+
+
+def _data_follows_model(cfg: DictConfig, node: DictConfig, overrides: list[str] | None) -> None:
+    """``data.image_size`` follows the checkpoint's ``image_size`` unless it was set on the command line."""
+    set_here = overrides is None or any(o.split("=", 1)[0].lstrip("+~") == "data.image_size" for o in overrides)
+    if not set_here and "image_size" in cfg.data and node.get("image_size") is not None:
+        cfg.data.image_size = node.image_size
 
 
 def run_eval(cfg: DictConfig, stage: str) -> dict[str, Any]:
@@ -42,11 +49,12 @@ def run_eval(cfg: DictConfig, stage: str) -> dict[str, Any]:
     node = cfg.model
     if ckpt is not None:
         checkpoint = load_weights_only(ckpt)
-        explicit = _explicit_model_keys()
+        overrides = _task_overrides()
         accepted = accepted_keys(cfg.model, "model")
         node = model_node_for_checkpoint(cfg.model, ckpt, checkpoint, accepted,
-                                         accepted if "*" in explicit else explicit,
+                                         accepted if overrides is None else explicit_model_keys(overrides),
                                          getattr(target_class(cfg.model, "model"), "EVAL_SETTINGS", ()))
+        _data_follows_model(cfg, node, overrides)
     setup_run(cfg)
     datamodule = datamodule_from(cfg)
     model = model_from(cfg, node)
