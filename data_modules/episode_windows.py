@@ -100,6 +100,7 @@ class EpisodeWindowDataModule(EpisodeDataModuleBase, L.LightningDataModule):
                  train_split: str | None = "train", val_split: str | None = "val", test_split: str | None = "test",
                  predict_split: str | None = "test"):
         super().__init__()
+        self.save_hyperparameters()  # saved in checkpoints: a resume with other data settings is refused
         self.root, self.window, self.batch_size, self.num_workers = root, window, batch_size, num_workers
         self.seed, self.egomotion, self.image_size = seed, egomotion, image_size
         self.splits = {"train": train_split, "val": val_split, "test": test_split, "predict": predict_split}

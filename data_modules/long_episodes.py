@@ -88,6 +88,7 @@ class LongEpisodeDataModule(EpisodeDataModuleBase, L.LightningDataModule):
     def __init__(self, root: str | None = None, split: str = "test", image_size: int = 64, num_workers: int = 0,
                  max_steps: int | None = None, seed: int = 0, train_split: str | None = None):
         super().__init__()
+        self.save_hyperparameters()  # saved in checkpoints: a resume with other data settings is refused
         self.root, self.image_size, self.num_workers, self.max_steps = root, image_size, num_workers, max_steps
         self.batch_size, self.seed = 1, seed
         self.splits = {"train": train_split, "val": split, "test": split, "predict": split}

@@ -155,6 +155,7 @@ class TripletDataModule(EpisodeDataModuleBase, L.LightningDataModule):
                  train_split: str | None = "train", val_split: str | None = "val", test_split: str | None = "test",
                  predict_split: str | None = "test"):
         super().__init__()
+        self.save_hyperparameters()  # saved in checkpoints: a resume with other data settings is refused
         self.root, self.r_pos, self.r_neg, self.batch_size = root, r_pos, r_neg, batch_size
         self.digits_negative, self.hard_negatives, self.hard_band = digits_negative, hard_negatives, hard_band
         self.min_time_gap, self.image_size, self.num_workers, self.seed = min_time_gap, image_size, num_workers, seed

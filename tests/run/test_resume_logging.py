@@ -198,3 +198,13 @@ def test_a_two_objective_optuna_search_gets_both_metrics_of_every_job(run_datase
     front = {(round(j["val/loss"], 6), round(j["train/loss_epoch"], 6)) for j in jobs}
     for sol in res["solutions"]:  # each Pareto solution carries the two values one job reported
         assert (round(sol["values"][0], 6), round(sol["values"][1], 6)) in front
+
+
+def test_resume_with_other_data_settings_names_the_key(run_dataset, tmp_path, capsys):
+    assert _fit(run_dataset, tmp_path, "run_name=d", "trainer.max_epochs=1") == 0
+    capsys.readouterr()
+    assert _fit(run_dataset, tmp_path, "run_name=d", "trainer.max_epochs=2", "data.window=6") == 2
+    err = capsys.readouterr().err
+    assert "data.window=6" in err and "window=8" in err
+    # how fast the data loads is not a setting of the run
+    assert _fit(run_dataset, tmp_path, "run_name=d", "trainer.max_epochs=2", "data.num_workers=1") == 0

@@ -23,8 +23,12 @@ class SettingsMismatch(ValueError):
     """The config disagrees with the checkpoint's saved hyperparameters."""
 
 
+#: settings that change how fast a run goes, not what it computes: free to change on resume
+_SPEED_KEYS = frozenset({"num_workers"})
+
+
 def _is_source_key(key: str) -> bool:
-    return key.endswith("_ckpt") or key == "init_from" or key.endswith("_path")
+    return key.endswith("_ckpt") or key == "init_from" or key.endswith("_path") or key in _SPEED_KEYS
 
 
 def _plain(v: Any) -> Any:
