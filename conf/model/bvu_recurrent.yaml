@@ -9,8 +9,8 @@
 defaults:
   - bvu_recurrent_schema
   - _self_
-mapper: paper
-merge: gated
+# mapper, merge, map_size, map_extent, state_upsample: null = from model.init_from's checkpoint (the pretrained
+# BVU), else the built-in paper mapper, gated merge, 32 x 32 cells (BVURecurrentSystem.ARCH_DEFAULTS)
 image_size: ${data.image_size}
 lr: 2.0e-3
 betas: [0.5, 0.999]

@@ -199,3 +199,21 @@ def test_gated_checkpoint_from_before_lambda_loads_as_lambda_one_half(tmp_path):
     torch.save(ckpt, old)
     again = BVURecurrentSystem.load_from_checkpoint(old, weights_only=True)
     assert float(again.bvu.merge.lam) == 0.5
+
+
+def test_the_recurrent_system_takes_its_architecture_from_init_from(tmp_path):
+    """train_bvu built on a pretrained BVU needs no repeated settings; a contradicting one is named."""
+    per_frame = BVUPerFrameSystem(**MICRO)
+    path = _checkpoint(tmp_path, per_frame)
+    rec = BVURecurrentSystem(image_size=MICRO["image_size"], init_from=str(path))
+    for k in ("mapper", "merge", "map_size", "map_extent", "mapper_kwargs"):
+        assert rec.hparams[k] == MICRO[k], k
+    for (ka, a), (kb, b) in zip(rec.bvu.mapper.state_dict().items(), per_frame.bvu.mapper.state_dict().items()):
+        assert ka == kb and torch.equal(a, b)
+    with pytest.raises(ValueError, match=r"model\.merge='tanh' but .*ckpt\.ckpt was trained with merge='gated'"):
+        BVURecurrentSystem(image_size=MICRO["image_size"], merge="tanh", init_from=str(path))
+    with pytest.raises(ValueError, match=r"model\.image_size=32 but .* image_size=16 \(set data\.image_size=16\)"):
+        BVURecurrentSystem(image_size=32, init_from=str(path))
+    # without a checkpoint: the built-in architecture, recorded in the hyperparameters
+    plain = BVURecurrentSystem(image_size=16)
+    assert plain.hparams["mapper"] == "paper" and plain.hparams["merge"] == "gated" and plain.hparams["map_size"] == 32

@@ -97,6 +97,12 @@ class BVUPerFrameConfig(_BVUConfig):
 @dataclass
 class BVURecurrentConfig(_BVUConfig):
     _target_: str = "esm_lit.systems.bvu.BVURecurrentSystem"
+    # null: from init_from's checkpoint, else BVURecurrentSystem.ARCH_DEFAULTS (paper mapper, gated merge, 32 cells)
+    mapper: Optional[str] = None
+    merge: Optional[str] = None
+    map_size: Optional[int] = None
+    map_extent: Optional[float] = None
+    state_upsample: Optional[int] = None
     tbptt_k: Optional[int] = 8       # truncated-BPTT chunk length (None = full window)
     grad_clip: float = 1.0
     teacher_forcing: bool = False    # authors' m20 training: GT accumulated map as the previous state

@@ -81,6 +81,15 @@ def check_resume(ckpt_path: str, checkpoint: dict[str, Any], model_hparams: dict
                                f"start afresh with resume=false (or another run_name)")
 
 
+def task_overrides() -> list[str] | None:
+    """This job's command-line overrides (Hydra's task overrides); None outside Hydra (an in-process call)."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        return list(HydraConfig.get().overrides.task)
+    except ValueError:
+        return None
+
+
 def explicit_model_keys(task_overrides: Iterable[str]) -> set[str]:
     """Model keys set on the command line (``model.lam=0.9``, ``+model.x=1``), from Hydra's task overrides."""
     keys = set()
@@ -111,3 +120,32 @@ def model_node_for_checkpoint(node: DictConfig, ckpt_path: str, checkpoint: dict
 
 def _containers(d: dict[str, Any]) -> dict[str, Any]:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+#: model keys naming the checkpoint a training stage starts from (its image size is the stage's)
+_SOURCE_KEYS = ("init_from", "bvu_ckpt", "pu_ckpt")
+
+
+def set_on_command_line(key: str, overrides: Iterable[str] | None) -> bool:
+    """Whether ``key`` (e.g. ``data.image_size``) was given on the command line (None: unknown, counts as set)."""
+    return overrides is None or any(o.split("=", 1)[0].lstrip("+~") == key for o in overrides)
+
+
+def data_image_size_follows(cfg: DictConfig, image_size: Any, overrides: Iterable[str] | None) -> None:
+    """``data.image_size`` := ``image_size`` (a checkpoint's) unless it was set on the command line."""
+    if image_size is not None and "image_size" in cfg.get("data", {}) and \
+            not set_on_command_line("data.image_size", overrides):
+        cfg.data.image_size = int(image_size)
+
+
+def source_image_size(model: DictConfig) -> int | None:
+    """The image size of the checkpoint a training stage starts from (``model.init_from``/``bvu_ckpt``/``pu_ckpt``),
+    read weights-only; None without one."""
+    from esm_lit.run.safe_checkpoint import load_weights_only
+    for key in _SOURCE_KEYS:
+        path = model.get(key)
+        if path:
+            h = load_weights_only(path).get("hyper_parameters") or {}
+            if h.get("image_size") is not None:
+                return int(h["image_size"])
+    return None

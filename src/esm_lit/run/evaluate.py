@@ -14,7 +14,8 @@ import torch
 from omegaconf import DictConfig
 
 from esm_lit.run.fit import scalar_metrics, setup_run
-from esm_lit.run.ckpt_settings import explicit_model_keys, model_node_for_checkpoint
+from esm_lit.run.ckpt_settings import (data_image_size_follows, explicit_model_keys, model_node_for_checkpoint,
+                                       task_overrides)
 from esm_lit.run.instantiate import (accepted_keys, callbacks_from, check_config, datamodule_from, loggers_from,
                                      model_from, target_class, trainer_from)
 from esm_lit.run.logging_utils import log_hyperparameters
@@ -25,19 +26,6 @@ from esm_lit.run.wandb_runs import finish_wandb
 STAGES = ("validate", "test", "predict")
 
 
-def _task_overrides() -> list[str] | None:
-    try:
-        from hydra.core.hydra_config import HydraConfig
-        return list(HydraConfig.get().overrides.task)
-    except ValueError:  # no HydraConfig: an in-process call
-        return None
-
-
-def _data_follows_model(cfg: DictConfig, node: DictConfig, overrides: list[str] | None) -> None:
-    """``data.image_size`` follows the checkpoint's ``image_size`` unless it was set on the command line."""
-    set_here = overrides is None or any(o.split("=", 1)[0].lstrip("+~") == "data.image_size" for o in overrides)
-    if not set_here and "image_size" in cfg.data and node.get("image_size") is not None:
-        cfg.data.image_size = node.image_size
 
 
 def run_eval(cfg: DictConfig, stage: str) -> dict[str, Any]:
@@ -49,12 +37,12 @@ def run_eval(cfg: DictConfig, stage: str) -> dict[str, Any]:
     node = cfg.model
     if ckpt is not None:
         checkpoint = load_weights_only(ckpt)
-        overrides = _task_overrides()
+        overrides = task_overrides()
         accepted = accepted_keys(cfg.model, "model")
         node = model_node_for_checkpoint(cfg.model, ckpt, checkpoint, accepted,
                                          accepted if overrides is None else explicit_model_keys(overrides),
                                          getattr(target_class(cfg.model, "model"), "EVAL_SETTINGS", ()))
-        _data_follows_model(cfg, node, overrides)
+        data_image_size_follows(cfg, node.get("image_size"), overrides)
     setup_run(cfg)
     datamodule = datamodule_from(cfg)
     model = model_from(cfg, node)

@@ -17,7 +17,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig
 
 from esm_lit.run.callbacks import PeriodicLastCheckpoint
-from esm_lit.run.ckpt_settings import check_resume
+from esm_lit.run.ckpt_settings import check_resume, data_image_size_follows, source_image_size, task_overrides
 from esm_lit.run.instantiate import (callbacks_from, check_config, datamodule_from, loggers_from, model_from,
                                      trainer_from)
 from esm_lit.run.logging_utils import log_hyperparameters
@@ -44,6 +44,7 @@ def run_fit(cfg: DictConfig) -> dict[str, Any]:
     data settings (``ckpt_settings.check_resume``). A run that is already finished (resuming trains no step) leaves
     its ``result.json`` as it was and returns it."""
     check_config(cfg)
+    data_image_size_follows(cfg, source_image_size(cfg.model), task_overrides())
     folder = run_dir(cfg)
     ckpt = resolve_fit_ckpt(cfg, folder)
     checkpoint = load_weights_only(ckpt) if ckpt else None

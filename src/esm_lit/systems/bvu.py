@@ -37,7 +37,7 @@ from esm_lit.metrics import MapCorrelation, MapMSE, MapMutualInformation
 from esm_lit.models.merge import DEFAULT_LAM, MERGES, GatedMerge, merge_uses_lam
 from esm_lit.systems._build import build_bvu
 from esm_lit.systems._optim import adam_with_schedule, check_choice, chunk_slices, manual_step
-from esm_lit.systems.checkpoints import load_prefixed
+from esm_lit.systems.checkpoints import bvu_settings, load_prefixed, resolve_settings
 
 #: mappers that come with their own fixed merge (``build_bvu``): ``merge`` and ``lam`` are not used
 FIXED_MERGE_MAPPERS = ("biclassi", "chance")
@@ -221,21 +221,44 @@ class BVURecurrentSystem(_BVUSystemBase):
     with strict key checks.
     """
 
-    def __init__(self, mapper: str = "small", merge: str = "gated", lam: float | None = None,
-                 image_size: int = 64, map_size: int = 32, map_extent: float = 7.68, state_upsample: int = 1,
-                 mapper_kwargs: dict | None = None, merge_kwargs: dict | None = None, lr: float = 2e-3,
+    #: built-in architecture, for the settings left null without an ``init_from`` checkpoint
+    ARCH_DEFAULTS = {"mapper": "paper", "merge": "gated", "map_size": 32, "map_extent": 7.68, "state_upsample": 1,
+                     "mapper_kwargs": None, "merge_kwargs": None}
+
+    def __init__(self, mapper: str | None = None, merge: str | None = None, lam: float | None = None,
+                 image_size: int = 64, map_size: int | None = None, map_extent: float | None = None,
+                 state_upsample: int | None = None, mapper_kwargs: dict | None = None,
+                 merge_kwargs: dict | None = None, lr: float = 2e-3,
                  betas: tuple[float, float] = (0.5, 0.999), schedule: str = "none", lr_step_size: int = 15000,
                  lr_gamma: float = 0.1, tbptt_k: int | None = 8, grad_clip: float = 1.0,
                  teacher_forcing: bool = False, init_from: str | None = None, init_prefix: str = "bvu.mapper.",
                  bvu_init_target: str = "mapper"):
-        super().__init__(mapper, merge, lam, image_size, map_size, map_extent, state_upsample, mapper_kwargs,
-                         merge_kwargs, lr, betas, schedule, lr_step_size, lr_gamma)
+        arch = self._architecture(locals(), init_from)
+        super().__init__(arch["mapper"], arch["merge"], lam, image_size, arch["map_size"], arch["map_extent"],
+                         arch["state_upsample"], arch["mapper_kwargs"], arch["merge_kwargs"], lr, betas, schedule,
+                         lr_step_size, lr_gamma)
         self.save_hyperparameters()
+        self.hparams.update(arch)  # the checkpoint records the architecture built, not the nulls
         self._record_lam()
         self.automatic_optimization = False
         check_choice(bvu_init_target, ("mapper", "bvu"), "bvu_init_target")
         if init_from:
             load_prefixed(self.bvu.mapper if bvu_init_target == "mapper" else self.bvu, init_from, init_prefix)
+
+    @classmethod
+    def _architecture(cls, given: dict, init_from: str | None) -> dict:
+        """Mapper, merge and map settings: those given (not None), else ``init_from``'s (the checkpoint this run
+        starts from, e.g. a pretrained BVU), else ``ARCH_DEFAULTS``. A given value that disagrees with the
+        checkpoint, or an ``image_size`` other than the checkpoint's, is a ValueError naming the key."""
+        sources = []
+        if init_from:
+            found = bvu_settings(init_from)
+            if found.get("image_size") not in (None, given["image_size"]):
+                raise ValueError(f"model.image_size={given['image_size']} but {init_from} was trained with "
+                                 f"image_size={found['image_size']} (set data.image_size={found['image_size']})")
+            sources = [(str(init_from), found)]
+        asked = {k: (None if isinstance(given[k], dict) and not given[k] else given[k]) for k in cls.ARCH_DEFAULTS}
+        return resolve_settings(asked, sources, cls.ARCH_DEFAULTS)
 
     def forward(self, frames: torch.Tensor, delta: torch.Tensor, state: torch.Tensor | None = None):
         """frames (B,T,3,S,S), delta (B,T,3) -> (beliefs (B,T,N,N) in [0, 1], final state)."""

@@ -148,7 +148,7 @@ class CorrectorSystem(L.LightningModule):
         base.update(F.mse_loss(s["history"][:, -1], s["target"]))
         self.log(f"{stage}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True, batch_size=n,
                  sync_dist=True)
-        self.log(f"{stage}/loss_uncorrected", base, on_step=False, on_epoch=True, batch_size=n)
+        self.log(f"{stage}/loss_uncorrected", base, on_step=False, on_epoch=True, batch_size=n, sync_dist=True)
         if stage != "train":
             for suffix, maps in (("", pred), ("_uncorrected", s["history"][:, -1])):
                 m = getattr(self, f"{stage}_maps{suffix}")

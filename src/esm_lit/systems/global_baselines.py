@@ -127,7 +127,7 @@ class LSTMDirectSystem(_GlobalTargets):
         self._check_batch(batch)
         maps, _ = self(batch["frames"])
         loss = F.mse_loss(maps[0], self._targets(batch, batch["pose"][0]).to(maps.dtype))
-        self.log(f"{stage}/loss", loss, prog_bar=True, batch_size=1)
+        self.log(f"{stage}/loss", loss, prog_bar=True, batch_size=1, sync_dist=True)
 
     def validation_step(self, batch: dict, batch_idx: int) -> None:
         self._eval(batch, "val")
@@ -197,7 +197,7 @@ class CNN3DDirectSystem(_GlobalTargets):
         self._check_batch(batch)
         n, top = self.hparams.eval_points, self._max_t(batch)
         ts = sorted({max(1, round(top * (i + 1) / n)) for i in range(n)})
-        self.log(f"{stage}/loss", self._loss_at(batch, ts), prog_bar=True, batch_size=1)
+        self.log(f"{stage}/loss", self._loss_at(batch, ts), prog_bar=True, batch_size=1, sync_dist=True)
 
     def validation_step(self, batch: dict, batch_idx: int) -> None:
         self._eval(batch, "val")

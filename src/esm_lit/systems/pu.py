@@ -74,7 +74,8 @@ class PlaceUnitSystem(L.LightningModule):
         acc.update(correct.detach())
         self.log(f"{stage}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True, batch_size=B,
                  sync_dist=True)
-        self.log(f"{stage}/triplet_acc", acc, on_step=False, on_epoch=True, prog_bar=stage == "val", batch_size=B)
+        self.log(f"{stage}/triplet_acc", acc, on_step=False, on_epoch=True, prog_bar=stage == "val", batch_size=B,
+                 sync_dist=True)
         return loss
 
     def _keep_for_figures(self, batch: dict, mined: bool, d_pos: torch.Tensor, d_neg: torch.Tensor,
