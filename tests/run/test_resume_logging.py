@@ -198,6 +198,8 @@ def test_a_two_objective_optuna_search_gets_both_metrics_of_every_job(run_datase
     front = {(round(j["val/loss"], 6), round(j["train/loss_epoch"], 6)) for j in jobs}
     for sol in res["solutions"]:  # each Pareto solution carries the two values one job reported
         assert (round(sol["values"][0], 6), round(sol["values"][1], 6)) in front
+    rows = list(csv.DictReader(open(sweep / "sweep_results.csv")))  # the table shows both objectives
+    assert [round(float(r["train/loss_epoch"]), 6) for r in rows] == [round(j["train/loss_epoch"], 6) for j in jobs]
 
 
 def test_resume_with_other_data_settings_names_the_key(run_dataset, tmp_path, capsys):

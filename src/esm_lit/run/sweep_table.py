@@ -33,8 +33,11 @@ def collect_jobs(sweep_dir: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def write_sweep_table(sweep_dir: str | Path, metric: str | None, mode: str = "min") -> tuple[Path, Path]:
-    """Write sweep_results.csv/.md under ``sweep_dir``; returns their paths. Status: ok, nan, failed, missing."""
+def write_sweep_table(sweep_dir: str | Path, metric: str | None, mode: str = "min",
+                      also: list[str] | None = None) -> tuple[Path, Path]:
+    """Write sweep_results.csv/.md under ``sweep_dir``; returns their paths. Status: ok, nan, failed, missing.
+    ``also``: more metric columns (a multi-objective search's ``sweep_metrics``); the best job is by ``metric``."""
+    also = [m for m in (also or []) if m != metric]
     sweep_dir = Path(sweep_dir)
     jobs = collect_jobs(sweep_dir)
     for j in jobs:
@@ -46,8 +49,9 @@ def write_sweep_table(sweep_dir: str | Path, metric: str | None, mode: str = "mi
             j["status"] = "nan"
     finite = [j for j in jobs if j["status"] == "ok" and j["value"] is not None]
     best = (min if mode == "min" else max)(finite, key=lambda j: j["value"]) if finite else None
-    columns = ["job", "overrides", metric or "metric", "status", "best", "error", "dir"]
-    rows = [[j["job"], j["overrides"], "" if j["value"] is None else j["value"], j["status"],
+    columns = ["job", "overrides", metric or "metric", *also, "status", "best", "error", "dir"]
+    rows = [[j["job"], j["overrides"], "" if j["value"] is None else j["value"],
+             *[j["result"].get("metrics", {}).get(m, "") for m in also], j["status"],
              "*" if j is best else "", j["result"].get("error", ""), j["dir"]] for j in jobs]
     buf = io.StringIO()
     w = csv.writer(buf)
@@ -69,5 +73,5 @@ class SweepTableCallback(Callback):
         sweep_dir = Path(config.hydra.sweep.dir)
         if sweep_dir.is_dir():
             csv_path, _ = write_sweep_table(sweep_dir, config.get("optimized_metric"),
-                                            config.get("optimized_mode", "min"))
+                                            config.get("optimized_mode", "min"), config.get("sweep_metrics"))
             print(f"sweep table: {csv_path}")
