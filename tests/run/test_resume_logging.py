@@ -85,8 +85,9 @@ def test_test_takes_the_checkpoints_settings_and_refuses_a_contradicting_overrid
     assert main(["test", *_eval_overrides(run_dataset, tmp_path, "run_name=t"), "ckpt_path=last"]) == 0
     res = json.loads((folder / "result.json").read_text())
     assert res["task"] == "test" and "test/loss" in res["metrics"]
-    hp = (folder / "csv" / "hparams.yaml").read_text()
-    assert "lam: 0.3" in hp and "dropout: 0.2" in hp
+    import yaml
+    hp = yaml.safe_load((folder / "csv" / "hparams.yaml").read_text())
+    assert hp["model/lam"] == 0.3 and hp["model/dropout"] == 0.2  # the logged config is the model built
     capsys.readouterr()
     assert main(["test", *_eval_overrides(run_dataset, tmp_path, "run_name=t"), "ckpt_path=last",
                  "model.lam=0.9"]) == 2

@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, open_dict
 
 from esm_lit.run.fit import scalar_metrics, setup_run
 from esm_lit.run.ckpt_settings import (data_image_size_follows, explicit_model_keys, model_node_for_checkpoint,
@@ -26,15 +26,12 @@ from esm_lit.run.wandb_runs import finish_wandb
 STAGES = ("validate", "test", "predict")
 
 
-
-
 def run_eval(cfg: DictConfig, stage: str) -> dict[str, Any]:
     if stage not in STAGES:
         raise ValueError(f"task={stage!r}: choose one of {STAGES}")
     check_config(cfg)
     folder = run_dir(cfg)
     ckpt = resolve_eval_ckpt(cfg, folder)
-    node = cfg.model
     if ckpt is not None:
         checkpoint = load_weights_only(ckpt)
         overrides = task_overrides()
@@ -43,9 +40,11 @@ def run_eval(cfg: DictConfig, stage: str) -> dict[str, Any]:
                                          accepted if overrides is None else explicit_model_keys(overrides),
                                          getattr(target_class(cfg.model, "model"), "EVAL_SETTINGS", ()))
         data_image_size_follows(cfg, node.get("image_size"), overrides)
+        with open_dict(cfg):  # what is built is what is logged
+            cfg.model = node
     setup_run(cfg)
     datamodule = datamodule_from(cfg)
-    model = model_from(cfg, node)
+    model = model_from(cfg)
     if ckpt is None and cfg.get("ckpt_path") != UNTRAINED and any(p.requires_grad for p in model.parameters()):
         raise ValueError(f"ckpt_path is required for esm-lit {stage} of a trainable model "
                          f"({cfg.model._target_}): give a checkpoint file or last/best of the run folder, or "

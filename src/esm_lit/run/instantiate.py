@@ -56,9 +56,8 @@ def datamodule_from(cfg: DictConfig) -> L.LightningDataModule:
     return checked_instantiate(cfg.data, "data")
 
 
-def model_from(cfg: DictConfig, node: DictConfig | None = None) -> L.LightningModule:
-    """The LightningModule of ``cfg.model`` (or of ``node``, the model node with a checkpoint's settings)."""
-    return checked_instantiate(cfg.model if node is None else node, "model")
+def model_from(cfg: DictConfig) -> L.LightningModule:
+    return checked_instantiate(cfg.model, "model")
 
 
 def accepted_keys(node: DictConfig, key: str) -> set[str]:
