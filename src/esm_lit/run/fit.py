@@ -1,7 +1,8 @@
 """``esm-lit fit``: train one experiment; ``run_fit(cfg)`` is the same in-process (``esm-lit reproduce`` chains it).
 
 Resume: with a fixed ``run_name`` the run folder is stable, so running the same command again continues from
-``<run folder>/checkpoints/last.ckpt`` (``resume=true``, the default) with the same W&B run id; ``ckpt_path=last``
+``<run folder>/checkpoints/last.ckpt`` (``resume=true``, the default; a new W&B offline run in the same group, see
+``wandb_runs``); ``ckpt_path=last``
 insists on it, ``ckpt_path=PATH`` resumes from a file. The RNG states and the position inside the epoch are in the
 checkpoint, so an interrupted run ends with the same weights as an uninterrupted one (CPU, deterministic ops).
 """
