@@ -13,6 +13,12 @@ from pathlib import Path
 from typing import IO, Iterator
 
 
+def temp_files(path: str | os.PathLike) -> list[Path]:
+    """The temporary files that interrupted atomic writes of ``path`` left beside it."""
+    target = Path(path)
+    return sorted(target.parent.glob(f".{target.name}.tmp-*"))
+
+
 @contextlib.contextmanager
 def atomic_open(path: str | os.PathLike, mode: str = "w", **kwargs) -> Iterator[IO]:
     """``open(tmp, mode)`` that becomes ``path`` when the block ends without an exception. ``mode``: "w" or "wb"."""

@@ -11,7 +11,6 @@ from collections import namedtuple
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from esm_lit.episodes import is_complete
 from esm_lit.episodes.generate import main
@@ -34,7 +33,7 @@ def test_next_run_removes_stale_temporary_folders(tmp_path, capsys):
     for name in (f".tmp-{IDS[0]}-0badc0de", f".old-{IDS[1]}-0badc0de"):   # left by a killed run
         (split / name).mkdir()
         (split / name / "frames.npy").write_bytes(b"half")
-    (tmp_path / ".manifest.json.0badc0de.tmp").write_text("{")
+    (tmp_path / ".manifest.json.tmp-4242-0badc0").write_text("{")   # the name esm_lit.atomic gives it
     assert main(_args(tmp_path)) == 0
     assert "removed 3 temporary folders" in capsys.readouterr().out
     assert sorted(p.name for p in split.iterdir()) == IDS

@@ -53,6 +53,8 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from esm_lit.atomic import atomic_open
+
 FORMAT_VERSION = 1
 
 #: name -> (dtype, number of dimensions, required)
@@ -171,16 +173,8 @@ def _crc(a: np.ndarray) -> int:
 
 
 def _write_json_atomic(path: Path, obj: Any) -> None:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "w") as f:
-            json.dump(obj, f, indent=1, sort_keys=True)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_open(path, "w") as f:
+        json.dump(obj, f, indent=1, sort_keys=True)
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -39,9 +39,10 @@ from typing import Any
 
 import numpy as np
 
+from esm_lit.atomic import temp_files
 from esm_lit.episodes.format import (FORMAT_VERSION, Episode, _dir_lock, is_complete, read_meta, remove_stale,
                                      write_episode)
-from esm_lit.episodes.manifest import check_name, write_manifest
+from esm_lit.episodes.manifest import MANIFEST, check_name, write_manifest
 
 SPLITS = ("train", "val", "test")
 
@@ -373,7 +374,7 @@ def _remove_stale(out: Path) -> list[Path]:
     removed: list[Path] = []
     for split in SPLITS:
         removed += remove_stale(out / split)
-    for p in out.glob(".manifest.json.*.tmp"):
+    for p in temp_files(out / MANIFEST):
         p.unlink(missing_ok=True)
         removed.append(p)
     return removed

@@ -7,11 +7,11 @@ with the agent's arrow (forward = up), and the world-frame free map with occupan
 from __future__ import annotations
 
 import os
-import uuid
 from pathlib import Path
 
 import numpy as np
 
+from esm_lit.atomic import atomic_open
 from esm_lit.episodes.format import Episode, read_episode
 from esm_lit.episodes.manifest import episode_dirs, read_manifest
 from esm_lit.geometry import world_to_grid
@@ -68,10 +68,9 @@ def plot_episode(ep: Episode, path: str | os.PathLike, n_cols: int = 8) -> Path:
     ax.set_yticks([])
     fig.tight_layout()
     path = Path(path)
-    tmp = path.with_name(f".{path.stem}.{uuid.uuid4().hex[:8]}.png")
-    fig.savefig(tmp)
+    with atomic_open(path, "wb") as f:
+        fig.savefig(f, format="png")
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 

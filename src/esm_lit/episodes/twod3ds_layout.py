@@ -45,7 +45,7 @@ def export_episode(out_dir: str | os.PathLike, world_folder: str, episode_id: st
 
 def write_splits(out_dir: str | os.PathLike, splits: dict[str, list[str]]) -> Path:
     """``<out_dir>/twod3ds/splits.json`` ({split: [world folders]}), written atomically. Returns its path."""
-    from esm_lit.realdata.io import write_text_atomic
+    from esm_lit.atomic import write_text_atomic
     path = Path(out_dir) / FOLDER / "splits.json"
     write_text_atomic(path, json.dumps(splits, indent=1, sort_keys=True))
     return path

@@ -6,21 +6,13 @@ import csv
 import io
 import json
 import os
-import uuid
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-
-def _atomic_write(path: Path, data: bytes) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)
-    return path
+from esm_lit.atomic import write_bytes_atomic
 
 
 def _fmt(v: Any) -> str:
@@ -39,8 +31,8 @@ def write_table(out_dir: str | os.PathLike, name: str, columns: Sequence[str], r
     md = ([f"### {title}", ""] if title else []) + ["| " + " | ".join(columns) + " |",
                                                    "|" + "---|" * len(columns)]
     md += ["| " + " | ".join(_fmt(v) for v in r) + " |" for r in rows]
-    paths = {"csv": _atomic_write(out / f"{name}.csv", buf.getvalue().encode()),
-             "md": _atomic_write(out / f"{name}.md", ("\n".join(md) + "\n").encode())}
+    paths = {"csv": write_bytes_atomic(out / f"{name}.csv", buf.getvalue().encode()),
+             "md": write_bytes_atomic(out / f"{name}.md", ("\n".join(md) + "\n").encode())}
     if loggers is not None:
         from esm_lit.run.logging_utils import log_table
         log_table(loggers, name, list(columns), rows)
@@ -58,7 +50,7 @@ def save_figure(fig: Figure, out_dir: str | os.PathLike, name: str, loggers: Any
     """``<out_dir>/<name>.png`` written atomically; logged as ``name`` when loggers are given."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", bbox_inches="tight")
-    path = _atomic_write(Path(out_dir) / f"{name}.png", buf.getvalue())
+    path = write_bytes_atomic(Path(out_dir) / f"{name}.png", buf.getvalue())
     if loggers is not None:
         from esm_lit.run.logging_utils import log_figure
         log_figure(loggers, name, path)
@@ -67,4 +59,4 @@ def save_figure(fig: Figure, out_dir: str | os.PathLike, name: str, loggers: Any
 
 def write_json(out_dir: str | os.PathLike, name: str, obj: Any) -> Path:
     """``<out_dir>/<name>.json`` (sorted keys), atomically."""
-    return _atomic_write(Path(out_dir) / f"{name}.json", json.dumps(obj, indent=1, sort_keys=True).encode())
+    return write_bytes_atomic(Path(out_dir) / f"{name}.json", json.dumps(obj, indent=1, sort_keys=True).encode())

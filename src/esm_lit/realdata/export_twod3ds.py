@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from esm_lit.realdata.io import write_image_atomic, write_text_atomic
+from esm_lit.atomic import write_text_atomic
+from esm_lit.realdata.io import write_image_atomic
 from esm_lit.realdata.twod3ds import DEPTH_MISSING, DEPTH_SCALE, modality_path
 
 

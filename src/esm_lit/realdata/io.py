@@ -7,6 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from esm_lit.atomic import write_bytes_atomic
+
 
 class SourceDataError(ValueError):
     """Bad or missing source data (images, pose files, frame lists, SDF); the message names the file."""
@@ -55,15 +57,4 @@ def write_image_atomic(path: str | os.PathLike, img: np.ndarray) -> None:
     ok, buf = cv2.imencode(path.suffix, img)
     if not ok:
         raise SourceDataError(f"{path}: could not encode image")
-    tmp = path.with_name(f".{path.name}.tmp")
-    buf.tofile(str(tmp))
-    os.replace(tmp, path)
-
-
-def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write a text file atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    write_bytes_atomic(path, buf.tobytes())

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import uuid
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +29,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from esm_lit.atomic import atomic_open
 from esm_lit.models.pu import pair_distance
 from esm_lit.systems.preprocess import frames_to_network
 
@@ -342,12 +342,9 @@ class BoWVocabulary:
     def save(self, path: str | os.PathLike) -> Path:
         """Write ``centres``, ``idf`` and the SIFT settings to one .npz file, atomically."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
         settings = json.dumps({**self.sift.to_dict(), "format": 2})
-        with open(tmp, "wb") as f:
+        with atomic_open(path, "wb") as f:
             np.savez(f, centres=self.centres, idf=self.idf, settings=np.frombuffer(settings.encode(), np.uint8))
-        os.replace(tmp, path)
         return path
 
     @classmethod
