@@ -12,11 +12,11 @@ settings: they are neither compared nor copied.
 """
 from __future__ import annotations
 
-import json
-import math
 from typing import Any, Iterable
 
 from omegaconf import DictConfig, OmegaConf
+
+from esm_lit.systems.checkpoints import same_setting
 
 
 class SettingsMismatch(ValueError):
@@ -31,35 +31,13 @@ def _is_source_key(key: str) -> bool:
     return key.endswith("_ckpt") or key == "init_from" or key.endswith("_path") or key in _SPEED_KEYS
 
 
-def _plain(v: Any) -> Any:
-    """Comparable plain form: tuples -> lists, DictConfig/ListConfig -> containers, ints as floats."""
-    if isinstance(v, (DictConfig,)) or OmegaConf.is_list(v):
-        v = OmegaConf.to_container(v, resolve=True)
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if isinstance(v, dict):
-        return {str(k): _plain(x) for k, x in sorted(v.items())}
-    if isinstance(v, bool) or v is None or isinstance(v, str):
-        return v
-    if isinstance(v, (int, float)):
-        return float(v)
-    return v
-
-
-def _same(a: Any, b: Any) -> bool:
-    a, b = _plain(a), _plain(b)
-    if isinstance(a, float) and isinstance(b, float):
-        return a == b or (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0)
-    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)
-
-
 def differences(saved: dict[str, Any], current: dict[str, Any]) -> list[tuple[str, Any, Any]]:
     """(key, saved value, current value) for every setting present in both that differs."""
     out = []
     for k in sorted(set(saved) & set(current)):
         if _is_source_key(k):
             continue
-        if not _same(saved[k], current[k]):
+        if not same_setting(saved[k], current[k]):
             out.append((k, saved[k], current[k]))
     return out
 

@@ -22,14 +22,13 @@ from torch import nn
 
 
 def read_checkpoint(path: str | os.PathLike) -> dict:
-    """The checkpoint dict at ``path`` (``torch.load(weights_only=True)``, on the CPU); errors name the file."""
+    """The checkpoint dict at ``path``, on the CPU, through the one weights-only loader
+    (``run.safe_checkpoint.load_weights_only``); errors name the file."""
+    from esm_lit.run.safe_checkpoint import load_weights_only
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: checkpoint file not found")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # noqa: BLE001 - re-raised with the file name
-        raise ValueError(f"{path}: not loadable with torch.load(weights_only=True) ({e})") from None
+    ckpt = load_weights_only(path)
     if not isinstance(ckpt, dict):
         raise ValueError(f"{path}: holds a {type(ckpt).__name__}, not a checkpoint dict")
     return ckpt
@@ -129,12 +128,16 @@ def esmn_settings(path: str | os.PathLike) -> dict[str, Any]:
     return read_hparams(path, "memory_size", "ESMNSystem")
 
 
-def _same(a: Any, b: Any) -> bool:
+def same_setting(a: Any, b: Any) -> bool:
+    """Whether two setting values mean the same: {} and None alike, tuples and lists alike, numbers to 1e-9
+    (relative), dicts key by key."""
     a, b = _empty_as_none(a), _empty_as_none(b)
     if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
         return abs(float(a) - float(b)) <= 1e-9 * max(1.0, abs(float(a)))
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+        return len(a) == len(b) and all(same_setting(x, y) for x, y in zip(a, b))
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        return a.keys() == b.keys() and all(same_setting(a[k], b[k]) for k in a)
     return a == b
 
 
@@ -151,12 +154,12 @@ def resolve_settings(given: Mapping[str, Any], sources: list[tuple[str, Mapping[
     for key, default in defaults.items():
         have = [(name, s[key]) for name, s in sources if key in s]
         for (n1, v1), (n2, v2) in zip(have, have[1:]):
-            if not _same(v1, v2):
+            if not same_setting(v1, v2):
                 raise ValueError(f"{prefix}{key}: {n1} was trained with {key}={v1!r}, {n2} with {key}={v2!r}")
         value = given.get(key)
         if value is not None:
             for name, v in have:
-                if not _same(value, v):
+                if not same_setting(value, v):
                     raise ValueError(f"{prefix}{key}={value!r} but {name} was trained with {key}={v!r} (leave "
                                      f"{prefix}{key} unset (null) to take the checkpoint's)")
             out[key] = value
