@@ -50,7 +50,7 @@ from esm_lit.geometry import world_to_grid
 from esm_lit.metrics.loop_closure_pr import loop_closure_pr, pr_curve
 from esm_lit.metrics.loop_closure_scores import authors_similarity, loop_closure_labels, loop_closure_scores
 from esm_lit.models.pu import embedding_distance
-from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M, best_matches
+from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M, best_matches, match_labels
 from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
                                               PlaceUnitDescriber, SiftOptions, check_bow_encoding,
                                               similarity_matrix)
@@ -77,9 +77,9 @@ def digit_episodes(root: str | Path, split: str) -> list[Path]:
 def place_unit(pu_ckpt: str | Path, batch_size: int = 64) -> PlaceUnitDescriber:
     """The PU describer of a ``PlaceUnitSystem`` checkpoint (weights_only, strict keys)."""
     from esm_lit.models import build_place_net
-    from esm_lit.systems.checkpoints import load_prefixed
+    from esm_lit.systems.checkpoints import load_prefixed, read_checkpoint
 
-    h = torch.load(pu_ckpt, map_location="cpu", weights_only=True).get("hyper_parameters", {})
+    h = read_checkpoint(pu_ckpt).get("hyper_parameters", {})
     if "place_net" not in h:
         raise ValueError(f"{pu_ckpt}: not a PlaceUnitSystem checkpoint (no 'place_net' hyperparameter)")
     net = build_place_net(h["place_net"], image_size=h["image_size"], dim=h["dim"], **(h.get("net_kwargs") or {}))
@@ -274,9 +274,7 @@ def frame_labels(pose: np.ndarray, matches: np.ndarray, place: np.ndarray, radiu
     ``radius_m`` of b on the true poses (T,3); ``"place"``: the method-independent revisit labels ``place``."""
     if kind == "place":
         return np.asarray(place, bool)
-    a = np.asarray(matches)
-    d = np.linalg.norm(pose[np.maximum(a, 0), :2] - pose[:, :2], axis=1)
-    return (a >= 0) & (d < radius_m)
+    return match_labels(pose, matches, radius_m)
 
 
 def _examples(out_dir, episodes, scores, matches, labels, loggers, n: int = 4,

@@ -46,9 +46,9 @@ from esm_lit.metrics import map_correlation as _mc, map_mse as _mm, map_mutual_i
 from esm_lit.models.corrector import MapCorrector
 from esm_lit.systems._build import bvu_from_checkpoint
 from esm_lit.systems._optim import check_choice
-from esm_lit.systems.checkpoints import load_prefixed
+from esm_lit.systems.checkpoints import load_prefixed, read_checkpoint
 from esm_lit.systems.esmn_core import build_core, parts_from_checkpoint
-from esm_lit.systems.targets import world_windows
+from esm_lit.systems.targets import seen_world_map, world_windows
 
 COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "note"]
 #: row order of the table (the paper's)
@@ -74,10 +74,8 @@ def gt_world_map(batch: dict, t: int, gt: str = "seen") -> tuple[torch.Tensor, s
     """The world-frame GT (Hg,Wg) for step t of a LongEpisodeDataModule batch and a note ("" when as asked):
     ``gt="seen"``: ``global_free_at`` of t when the episode has it, else the whole episode's map (noted)."""
     if gt == "seen":
-        steps = batch["global_free_steps"][0].tolist() if "global_free_steps" in batch else []
-        if t in steps:
-            return batch["global_free_at"][0, steps.index(t)], ""
-        return batch["global_free"][0], f"GT: whole episode (no global_free_at for t={t})"
+        stored = "global_free_steps" in batch and t in batch["global_free_steps"][0].tolist()
+        return seen_world_map(batch, t), "" if stored else f"GT: whole episode (no global_free_at for t={t})"
     return batch["global_free"][0], ""
 
 
@@ -88,7 +86,7 @@ def _baselines(lstm_ckpt, cnn3d_ckpt) -> dict[str, Any]:
     for name, cls, path in (("3D-CNN", CNN3DDirectSystem, cnn3d_ckpt), ("LSTM Direct", LSTMDirectSystem, lstm_ckpt)):
         if path is None:
             continue
-        ck = torch.load(path, map_location="cpu", weights_only=True)
+        ck = read_checkpoint(path)
         h = dict(ck.get("hyper_parameters", {}))
         if cls is LSTMDirectSystem:
             h["bvu_ckpt"] = None  # the weights come from this checkpoint
@@ -130,7 +128,7 @@ def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings):
         pu = place_unit(pu_ckpt)
         corrector = None
         if corrector_ckpt is not None:
-            h = torch.load(corrector_ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
+            h = read_checkpoint(corrector_ckpt)["hyper_parameters"]
             corrector = MapCorrector(width=h["width"], depth=h["depth"])
             load_prefixed(corrector, corrector_ckpt, "corrector.")
             corrector.eval()
@@ -159,7 +157,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
     egomotion = check_choice(str(egomotion).lower(), ("measured", "true"), "egomotion")
     delta_key = "delta_measured" if egomotion == "measured" else "delta"
     check_choice(gt, ("seen", "episode"), "gt")
-    bvu_h = torch.load(bvu_ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
+    bvu_h = read_checkpoint(bvu_ckpt)["hyper_parameters"]
     dm = LongEpisodeDataModule(root=str(root), split=split, image_size=int(bvu_h["image_size"]))
     dm.setup("test")
     settings = dict(memory=memory, memory_size=memory_size, alpha=alpha, radius_m=radius_m,

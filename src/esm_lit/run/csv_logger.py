@@ -52,14 +52,18 @@ def _step(row: dict[str, str]) -> float:
 
 
 class _AppendingWriter(ExperimentWriter):
-    """Lightning's writer, minus the deletion of an existing ``metrics.csv``: its header is read back instead."""
+    """Lightning's writer, minus the deletion of an existing ``metrics.csv``: its header is read back instead, and
+    the file's row count is kept (read once, then counted as rows are saved)."""
 
     def _check_log_dir_exists(self) -> None:
-        header, _ = _read_rows(self.metrics_file_path)
+        header, rows = _read_rows(self.metrics_file_path)
         self.metrics_keys = sorted(set(self.metrics_keys) | set(header))
+        self.rows_saved = len(rows)
 
-    def row_count(self) -> int:
-        return len(_read_rows(self.metrics_file_path)[1])
+    def save(self) -> None:
+        n = len(self.metrics)
+        super().save()
+        self.rows_saved += n
 
     def truncate(self, n_rows: int, before_step: int) -> int:
         """Keep the first ``n_rows`` rows of ``metrics.csv`` and, after them, the rows whose step is below
@@ -69,6 +73,7 @@ class _AppendingWriter(ExperimentWriter):
         keep = rows[:n_rows] + [r for r in rows[n_rows:] if _step(r) < before_step]
         if len(keep) < len(rows):
             _write_rows(self.metrics_file_path, header, keep)
+        self.rows_saved = len(keep)
         return len(rows) - len(keep)
 
 
@@ -96,7 +101,7 @@ class CSVRowsCallback(Callback):
         if loggers and trainer.is_global_zero:
             lg = loggers[0]
             lg.save()
-            checkpoint[_STATE_KEY] = {"rows": lg.experiment.row_count(),
+            checkpoint[_STATE_KEY] = {"rows": lg.experiment.rows_saved,
                                       "step": int(trainer.fit_loop.epoch_loop._batches_that_stepped)}
 
     def on_load_checkpoint(self, trainer: L.Trainer, pl_module: L.LightningModule, checkpoint: dict[str, Any]) -> None:

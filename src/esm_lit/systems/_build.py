@@ -51,11 +51,9 @@ def bvu_from_checkpoint(path, **overrides) -> BVU:
 
     ``overrides`` change settings without weights (e.g. ``merge`` for a parameter-free merge, ``state_upsample``).
     """
-    import torch
+    from esm_lit.systems.checkpoints import load_prefixed, read_checkpoint
 
-    from esm_lit.systems.checkpoints import load_prefixed
-
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    ckpt = read_checkpoint(path)
     h = {k: ckpt.get("hyper_parameters", {})[k] for k in BVU_KEYS if k in ckpt.get("hyper_parameters", {})}
     if "mapper" not in h:
         raise ValueError(f"{path}: not a BVU system checkpoint (no 'mapper' hyperparameter)")

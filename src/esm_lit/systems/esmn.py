@@ -187,7 +187,10 @@ class ESMNSystem(L.LightningModule):
         seen = seen_windows(batch, self.hparams.map_size, cell)
         return seen if seen is not None else self._targets(batch, batch["pose"][0], self.hparams.map_size, cell)
 
-    def _check_frames(self, batch: dict) -> None:
+    def _check_batch(self, batch: dict) -> None:
+        """One episode per batch, frames of the size the ESMN was built for; ValueError naming the key."""
+        if batch["frames"].shape[0] != 1:
+            raise ValueError(f"ESMNSystem runs one episode per batch (batch size 1), got {batch['frames'].shape[0]}")
         s = batch["frames"].shape[-1]
         if s != self.hparams.image_size:
             raise ValueError(f"frames are {s} px, the ESMN takes {self.hparams.image_size} px (model.image_size, "
@@ -200,9 +203,7 @@ class ESMNSystem(L.LightningModule):
         opt = self.optimizers()
         sched = self.lr_schedulers()
         frames, delta = batch["frames"], self._delta(batch)
-        if frames.shape[0] != 1:
-            raise ValueError(f"ESMNSystem runs one episode per batch (batch size 1), got {frames.shape[0]}")
-        self._check_frames(batch)
+        self._check_batch(batch)
         T = frames.shape[1]
         cell = self.hparams.map_extent / self.hparams.map_size
         target = self._local_targets(batch, cell).to(frames.dtype)
@@ -218,9 +219,7 @@ class ESMNSystem(L.LightningModule):
         self.log("train/loss", total / T, on_step=True, on_epoch=True, prog_bar=True, batch_size=1)
 
     def _eval(self, batch: dict, stage: str) -> None:
-        if batch["frames"].shape[0] != 1:
-            raise ValueError(f"ESMNSystem runs one episode per batch (batch size 1), got {batch['frames'].shape[0]}")
-        self._check_frames(batch)
+        self._check_batch(batch)
         out = self(batch["frames"], self._delta(batch), batch["pose"][0, 0].detach().double().cpu().numpy())
         cell = self.hparams.map_extent / self.hparams.map_size
         local_gt = self._local_targets(batch, cell)

@@ -48,6 +48,7 @@ from esm_lit.models.grid_memory import EgocentricMemory, ExpandableMemory, World
 from esm_lit.models.pose_graph import PoseGraph
 from esm_lit.models.view_registration import Registration, ViewRegistration
 from esm_lit.models.pu import pair_distance
+from esm_lit.systems.checkpoints import read_checkpoint
 from esm_lit.systems.loop_closure import LoopClosureDetector, LoopClosureMatch
 from esm_lit.systems.sequence_matching import SequenceSpec
 
@@ -392,7 +393,7 @@ def build_parts(h: dict[str, Any]) -> dict[str, nn.Module | None]:
 def parts_from_checkpoint(path, **overrides: Any) -> tuple[dict[str, nn.Module | None], dict[str, Any]]:
     """The parts and settings of an ESMNSystem checkpoint (read with ``weights_only=True``; every part loaded with
     strict keys). ``overrides`` change settings that hold no weights (memory kind and size, alpha, ...)."""
-    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    ckpt = read_checkpoint(path)
     if "hyper_parameters" not in ckpt or "state_dict" not in ckpt:
         raise ValueError(f"{path}: not a Lightning checkpoint of ESMNSystem (no hyper_parameters/state_dict)")
     h = {k: v for k, v in ckpt["hyper_parameters"].items() if k in ESMN_DEFAULTS}
