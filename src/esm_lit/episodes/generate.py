@@ -334,14 +334,13 @@ def _run_pool(args: list, workers: int, bar: Any) -> int:
                                         f"error, if any, is printed above")
                 if e is not None:
                     raise e
-        return len(futures)
     except BaseException as e:
-        ex.shutdown(wait=True, cancel_futures=True)
+        ex.shutdown(wait=True, cancel_futures=True)  # running jobs finish; their episodes are kept
         e.episodes_done = sum(f.done() and not f.cancelled() and f.exception() is None  # type: ignore
                               for f in futures)
         raise
-    finally:
-        ex.shutdown(wait=True, cancel_futures=True)
+    ex.shutdown(wait=True)
+    return len(futures)
 
 
 def _episode_bytes(d: dict, steps: int) -> int:
