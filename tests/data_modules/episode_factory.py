@@ -5,11 +5,13 @@ there are revisits (triplet positives) and far-apart views (negatives).
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
 from esm_lit.episodes import Episode, write_episode, write_manifest
+from esm_lit.episodes import format as fmt
 from esm_lit.geometry import deltas_from_poses, integrate
 
 DEFAULT_WORLDS = {"maze1": "train", "maze2": "train", "maze3": "val", "maze4": "test"}
@@ -62,3 +64,17 @@ def write_dataset(root: Path, worlds: dict[str, str] | None = None, episodes_per
             seed += 1
     write_manifest(root, {"splits": splits, "worlds": {w: {"split": s} for w, s in worlds.items()}})
     return root
+
+
+def edit_meta(folder: Path, edit) -> None:
+    """Apply ``edit(meta)`` to an episode's meta.json in place (to make a malformed episode)."""
+    meta = json.loads((folder / "meta.json").read_text())
+    edit(meta)
+    (folder / "meta.json").write_text(json.dumps(meta))
+
+
+def rewrite_array(folder: Path, name: str, a: np.ndarray) -> None:
+    """Replace one array and its meta.json entry consistently (a valid checksum): what a buggy writer makes."""
+    np.save(folder / f"{name}.npy", a, allow_pickle=False)
+    edit_meta(folder, lambda m: m["arrays"].__setitem__(
+        name, {"dtype": str(a.dtype), "shape": list(a.shape), "crc32": fmt._crc(a)}))

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from data_modules import EpisodeWindowDataModule, LongEpisodeDataModule, TripletDataModule
-from episode_factory import write_dataset
+from episode_factory import edit_meta, rewrite_array, write_dataset
 from esm_lit.episodes import EpisodeError
 from esm_lit.episodes import format as fmt
 
@@ -20,19 +20,6 @@ WORLDS = {"maze1": "train", "maze3": "val", "maze4": "test"}
 def _root(tmp_path: Path) -> tuple[Path, Path]:
     root = write_dataset(tmp_path / "ds", worlds=WORLDS)
     return root, root / "train" / "maze1_ep0"
-
-
-def _edit_meta(folder: Path, edit) -> None:
-    meta = json.loads((folder / "meta.json").read_text())
-    edit(meta)
-    (folder / "meta.json").write_text(json.dumps(meta))
-
-
-def _rewrite(folder: Path, name: str, a: np.ndarray) -> None:
-    """Replace an array with a matching meta.json entry (valid checksum), as a buggy writer would."""
-    np.save(folder / f"{name}.npy", a, allow_pickle=False)
-    _edit_meta(folder, lambda m: m["arrays"].__setitem__(
-        name, {"dtype": str(a.dtype), "shape": list(a.shape), "crc32": fmt._crc(a)}))
 
 
 def _flip_byte(folder: Path, name: str) -> None:
@@ -45,17 +32,17 @@ def _flip_byte(folder: Path, name: str) -> None:
 def _nan_delta(folder: Path) -> None:
     a = np.load(folder / "delta_measured.npy")
     a[5, 0] = np.nan
-    _rewrite(folder, "delta_measured", a)
+    rewrite_array(folder, "delta_measured", a)
 
 
 def _short_local_map(folder: Path) -> None:
-    _rewrite(folder, "local_map", np.load(folder / "local_map.npy")[:-1])
+    rewrite_array(folder, "local_map", np.load(folder / "local_map.npy")[:-1])
 
 
 def _starts(folder: Path, value: int, where: int) -> None:
     a = np.load(folder / "window_starts.npy")
     a[where] = value
-    _rewrite(folder, "window_starts", a)
+    rewrite_array(folder, "window_starts", a)
 
 
 def _truncate_starts(folder: Path) -> None:
@@ -70,9 +57,9 @@ CASES = {
     "window_starts past the end": (lambda d: _starts(d, 40, -1), "array 'window_starts' holds starts outside"),
     "negative window start": (lambda d: _starts(d, -1, 0), "array 'window_starts' holds starts outside"),
     "truncated window_starts.npy": (_truncate_starts, r"window_starts\.npy: unreadable or truncated"),
-    "string n_steps": (lambda d: _edit_meta(d, lambda m: m.__setitem__("n_steps", "40")), "field 'n_steps'"),
-    "huge n_steps": (lambda d: _edit_meta(d, lambda m: m.__setitem__("n_steps", 10**12)), "field 'n_steps'"),
-    "missing delta_measured entry": (lambda d: _edit_meta(d, lambda m: m["arrays"].pop("delta_measured")),
+    "string n_steps": (lambda d: edit_meta(d, lambda m: m.__setitem__("n_steps", "40")), "field 'n_steps'"),
+    "huge n_steps": (lambda d: edit_meta(d, lambda m: m.__setitem__("n_steps", 10**12)), "field 'n_steps'"),
+    "missing delta_measured entry": (lambda d: edit_meta(d, lambda m: m["arrays"].pop("delta_measured")),
                                      "lacks the required array 'delta_measured'"),
 }
 

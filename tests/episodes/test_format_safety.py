@@ -17,24 +17,11 @@ from esm_lit.episodes import EpisodeError, episode_dirs, read_episode, read_mani
 from esm_lit.episodes import format as fmt
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "data_modules"))
-from episode_factory import make_episode  # noqa: E402
+from episode_factory import edit_meta, make_episode, rewrite_array  # noqa: E402
 
 
 def _ep(tmp_path: Path, name: str = "ep", **kw) -> Path:
     return write_episode(make_episode(name, "maze1", "train", **kw), tmp_path / "train" / name)
-
-
-def _edit_meta(folder: Path, edit) -> None:
-    meta = json.loads((folder / "meta.json").read_text())
-    edit(meta)
-    (folder / "meta.json").write_text(json.dumps(meta))
-
-
-def rewrite_array(folder: Path, name: str, a: np.ndarray) -> None:
-    """Replace one array and its meta.json entry consistently (a valid checksum): what a buggy writer makes."""
-    np.save(folder / f"{name}.npy", a, allow_pickle=False)
-    _edit_meta(folder, lambda m: m["arrays"].__setitem__(
-        name, {"dtype": str(a.dtype), "shape": list(a.shape), "crc32": fmt._crc(a)}))
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -110,7 +97,7 @@ def test_handed_over_records_skip_reverification(tmp_path, monkeypatch):
 ])
 def test_malformed_meta_field_is_named(tmp_path, edit, field):
     d = _ep(tmp_path)
-    _edit_meta(d, edit)
+    edit_meta(d, edit)
     with pytest.raises(EpisodeError, match=f"meta.json: .*{field}"):
         read_episode(d, names=["pose"], mmap=True)
 
