@@ -9,7 +9,7 @@ import sys
 
 import time, numpy as np, torch
 from esm_lit.streaming import ESMNStream
-from esm_lit.systems.esmn_core import build_parts
+from esm_lit.runtime.parts import build_parts
 from esm_lit.episodes import episode_dirs, read_episode
 torch.set_num_threads(1)
 d = episode_dirs(sys.argv[1] if len(sys.argv) > 1 else "runs/reproduce-quick/data/maze_long", "test")[0]

@@ -21,8 +21,8 @@ from data_modules.long_episodes import LongEpisodeDataModule
 from esm_lit.evaluation.fig6 import place_unit
 from esm_lit.geometry import relative, wrap_angle
 from esm_lit.models.view_registration import ViewRegistration
-from esm_lit.systems._build import bvu_from_checkpoint
-from esm_lit.systems.esmn_core import build_core
+from esm_lit.models.bvu_factory import bvu_from_checkpoint
+from esm_lit.runtime.core import build_core
 
 
 def _err(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:

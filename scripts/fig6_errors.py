@@ -18,9 +18,9 @@ import torch
 from esm_lit.episodes import read_episode
 from esm_lit.evaluation.fig6 import digit_episodes, place_unit, score_episode
 from esm_lit.metrics.loop_closure_scores import loop_closure_labels
-from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M
-from esm_lit.systems.place_describers import similarity_matrix
-from esm_lit.systems.sequence_matching import SequenceSpec, progress, sequence_similarity
+from esm_lit.runtime.loop_closure import AUTHORS_RADIUS_M
+from esm_lit.baselines.place_describers import similarity_matrix
+from esm_lit.runtime.sequence_matching import SequenceSpec, progress, sequence_similarity
 
 RECENT, LABEL_RADIUS = 80, 1.0
 

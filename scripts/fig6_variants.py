@@ -30,9 +30,9 @@ from esm_lit.episodes import read_episode
 from esm_lit.evaluation import fig6
 from esm_lit.geometry import warp_map
 from esm_lit.metrics.loop_closure_scores import admissible_pairs, loop_closure_labels
-from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M
-from esm_lit.systems.place_describers import BoWDescriber, similarity_matrix
-from esm_lit.systems.sequence_matching import SequenceSpec, progress, sequence_similarity
+from esm_lit.runtime.loop_closure import AUTHORS_RADIUS_M
+from esm_lit.baselines.place_describers import BoWDescriber, similarity_matrix
+from esm_lit.runtime.sequence_matching import SequenceSpec, progress, sequence_similarity
 
 RECENT, LABEL_RADIUS, SEQ = 80, 1.0, SequenceSpec(20, 0.15, 1.0)
 

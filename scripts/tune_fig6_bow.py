@@ -23,8 +23,8 @@ import torch
 from esm_lit.episodes import read_episode
 from esm_lit.evaluation.fig6 import bow_vocabulary, digit_episodes, pooled_metrics, score_episode
 from esm_lit.metrics.loop_closure_scores import loop_closure_labels
-from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M
-from esm_lit.systems.place_describers import SiftOptions, bow_histogram, sift_features
+from esm_lit.runtime.loop_closure import AUTHORS_RADIUS_M
+from esm_lit.baselines.place_describers import SiftOptions, bow_histogram, sift_features
 
 RECENT, LABEL_RADIUS = 80, 1.0
 

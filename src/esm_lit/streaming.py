@@ -26,8 +26,9 @@ import torch
 from torch import nn
 
 from esm_lit.models.fused import FusedFrontEnd
-from esm_lit.systems.esmn_core import ESMN_DEFAULTS, build_core, parts_from_checkpoint
-from esm_lit.systems.preprocess import frames_to_network
+from esm_lit.checkpoints import esmn_parts_from_checkpoint
+from esm_lit.runtime.parts import ESMN_DEFAULTS, build_core
+from esm_lit.runtime.preprocess import frames_to_network
 
 
 class ESMNStream:
@@ -64,7 +65,7 @@ class ESMNStream:
     def from_checkpoint(cls, path: str | os.PathLike, device: str = "cpu", **overrides: Any) -> "ESMNStream":
         """Build from an ESMNSystem checkpoint (read with ``weights_only=True``); ``overrides`` change settings
         that hold no weights (memory kind and size, alpha, radius_m, recent_window, ...)."""
-        parts, h = parts_from_checkpoint(path, **overrides)
+        parts, h = esmn_parts_from_checkpoint(path, **overrides)
         return cls(parts, h, device=device)
 
     def reset(self, start_pose=(0.0, 0.0, 0.0)) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import csv
 
 from esm_lit.evaluation._episodes import world_group
-from esm_lit.evaluation._io import new_figure, save_figure, write_table
+from esm_lit.artifacts.files import new_figure, save_figure, write_table
 
 
 def test_table_csv_and_markdown(tmp_path):

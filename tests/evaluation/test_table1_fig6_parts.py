@@ -9,7 +9,7 @@ from scipy.spatial.distance import cdist
 
 from esm_lit.evaluation import fig6
 from esm_lit.evaluation.fig6 import authors_matrix, frame_labels, pooled_metrics
-from esm_lit.systems.place_describers import ChanceDescriber, PixelwiseDescriber, PlaceUnitDescriber, similarity_matrix
+from esm_lit.baselines.place_describers import ChanceDescriber, PixelwiseDescriber, PlaceUnitDescriber, similarity_matrix
 from esm_lit.evaluation.table1 import MODEL_ORDER, resample_centred
 from esm_lit.metrics.loop_closure_scores import loop_closure_labels
 

@@ -91,7 +91,7 @@ def test_bad_edges_and_settings_name_the_problem():
 
 
 def test_posegraph_kwargs_reach_the_graph_and_the_registration_by_name():
-    from esm_lit.systems.esmn_core import build_core, build_parts
+    from esm_lit.runtime.parts import build_core, build_parts
 
     h = dict(memory="world", memory_size=100, corrector="posegraph", place_net="small", image_size=32,
              corrector_kwargs={"register_every": 2, "every": 8, "max_turn_deg": 20.0})

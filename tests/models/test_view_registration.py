@@ -12,8 +12,9 @@ from esm_lit.models import BVU
 from esm_lit.models.merge import GatedMerge
 from esm_lit.models.pose_graph import PoseGraph
 from esm_lit.models.view_registration import ViewRegistration
-from esm_lit.systems.esmn_core import ESMNCore, build_memory
-from esm_lit.systems.loop_closure import LoopClosureDetector
+from esm_lit.runtime.core import ESMNCore
+from esm_lit.runtime.parts import build_memory
+from esm_lit.runtime.loop_closure import LoopClosureDetector
 
 EXTENT = 7.68
 

@@ -12,7 +12,8 @@ from omegaconf import OmegaConf
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from esm_lit.run.logging_utils import log_figure, log_hyperparameters, log_table  # noqa: E402
+from esm_lit.artifacts.logged import log_figure, log_table  # noqa: E402
+from esm_lit.run.logging_utils import log_hyperparameters  # noqa: E402
 from tiny_system import TinySystem  # noqa: E402
 
 

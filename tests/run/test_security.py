@@ -18,7 +18,7 @@ from omegaconf import OmegaConf
 
 from esm_lit.config import conf_dir, experiments, register_schemas
 from esm_lit.run import safe_config
-from esm_lit.run.safe_checkpoint import CheckpointError, load_weights_only, verify_checkpoint
+from esm_lit.checkpoints import CheckpointError, load_weights_only, verify_checkpoint
 from esm_lit.run.safe_config import check_argv, check_hydra, check_run_name, check_targets, precheck
 
 EVAL_EXPERIMENTS = {"fig5_mazes", "fig5_indoor", "fig6", "table1"}

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, SiftOptions, bow_histogram,
+from esm_lit.baselines.place_describers import (BoWDescriber, BoWVocabulary, SiftOptions, bow_histogram,
                                               dense_keypoints, inverse_document_frequency, opponent_channels,
                                               pyramid_weights, sift_descriptors, sift_features)
 

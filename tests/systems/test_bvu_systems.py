@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from esm_lit.systems.bvu import BVUPerFrameSystem, BVURecurrentSystem
-from esm_lit.systems.checkpoints import load_prefixed
+from esm_lit.checkpoints.weights import load_prefixed
 
 from ._batches import MICRO, TINY, loader, trainer
 
@@ -170,7 +170,7 @@ def test_lambda_with_a_merge_that_has_none_fails_naming_the_key():
 
 
 def test_gated_lambda_travels_with_the_checkpoint(tmp_path):
-    from esm_lit.systems._build import bvu_from_checkpoint
+    from esm_lit.checkpoints import bvu_from_checkpoint
 
     path = _checkpoint(tmp_path, BVURecurrentSystem(**MICRO, lam=0.8))
     assert torch.load(path, weights_only=True)["hyper_parameters"]["lam"] == 0.8

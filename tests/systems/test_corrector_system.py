@@ -10,7 +10,7 @@ from torch.utils.data import DataLoader
 
 from esm_lit.geometry import deltas_from_poses
 from esm_lit.systems.corrector import CorrectorSystem, rotate_scale
-from esm_lit.systems.targets import world_windows
+from esm_lit.runtime.targets import world_windows
 
 from ._batches import trainer
 

@@ -10,7 +10,7 @@ from esm_lit.geometry import integrate
 from esm_lit.streaming import ESMNStream
 from esm_lit.systems.bvu import BVUPerFrameSystem
 from esm_lit.systems.esmn import ESMNSystem
-from esm_lit.systems.preprocess import frames_to_network
+from esm_lit.runtime.preprocess import frames_to_network
 
 from ._batches import TINY, loader, trainer
 
@@ -152,8 +152,8 @@ def test_view_registration_runs_in_the_module_and_the_stream_alike(tmp_path):
 
 
 def test_sequence_loop_closure_in_the_module_and_the_stream_equals_the_offline_scores(tmp_path):
-    from esm_lit.systems.loop_closure import best_matches
-    from esm_lit.systems.sequence_matching import SequenceSpec, progress, sequence_similarity
+    from esm_lit.runtime.loop_closure import best_matches
+    from esm_lit.runtime.sequence_matching import SequenceSpec, progress, sequence_similarity
 
     torch.manual_seed(0)
     frames, sample = _episode(T=20, seed=4)

@@ -11,7 +11,8 @@ from torch import nn
 
 from esm_lit.models import BVU
 from esm_lit.models.merge import GatedMerge
-from esm_lit.systems.esmn_core import build_memory, ESMNCore
+from esm_lit.runtime.core import ESMNCore
+from esm_lit.runtime.parts import build_memory
 
 
 class FrameIsTheMap(nn.Module):

@@ -13,8 +13,8 @@ from torch.utils.data import DataLoader
 from esm_lit.geometry import integrate
 from esm_lit.metrics import loop_closure_pr
 from esm_lit.systems.esmn import ESMNSystem
-from esm_lit.systems.loop_closure import best_matches
-from esm_lit.systems.preprocess import frames_to_network
+from esm_lit.runtime.loop_closure import best_matches
+from esm_lit.runtime.preprocess import frames_to_network
 
 from ._batches import trainer
 

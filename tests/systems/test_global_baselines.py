@@ -9,7 +9,7 @@ from torch.utils.data import DataLoader
 from esm_lit.geometry import integrate
 from esm_lit.systems.global_baselines import (CNN3DDirectSystem, LSTMDirectSystem, capacity_steps,
                                               subsample_frames)
-from esm_lit.systems.targets import world_windows
+from esm_lit.runtime.targets import world_windows
 
 from ._batches import trainer
 

@@ -9,8 +9,8 @@ import torch
 from scipy.spatial.distance import cdist
 
 from esm_lit.models.pu import pair_distance
-from esm_lit.systems.loop_closure import LoopClosureDetector, admissible_mask, best_matches
-from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
+from esm_lit.runtime.loop_closure import LoopClosureDetector, admissible_mask, best_matches
+from esm_lit.baselines.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
                                               similarity_matrix)
 
 

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from esm_lit.models.pu import pair_distance
-from esm_lit.systems.loop_closure import LoopClosureDetector, admissible_mask
+from esm_lit.runtime.loop_closure import LoopClosureDetector, admissible_mask
 
 
 def _sim(q, m):

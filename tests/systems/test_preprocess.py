@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from data_modules._common import frames_to_tensor
-from esm_lit.systems.preprocess import frames_to_network, network_to_uint8
+from esm_lit.runtime.preprocess import frames_to_network, network_to_uint8
 
 
 @pytest.mark.parametrize("size", [48, 64, 80])

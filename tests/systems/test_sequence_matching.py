@@ -6,8 +6,8 @@ import pytest
 import torch
 
 from esm_lit.models.pu import pair_distance
-from esm_lit.systems.loop_closure import LoopClosureDetector, best_matches
-from esm_lit.systems.sequence_matching import SequenceSpec, offset_frames, progress, sequence_similarity
+from esm_lit.runtime.loop_closure import LoopClosureDetector, best_matches
+from esm_lit.runtime.sequence_matching import SequenceSpec, offset_frames, progress, sequence_similarity
 
 
 def _mse_similarity(q, m):

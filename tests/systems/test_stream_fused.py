@@ -8,7 +8,7 @@ import torch
 from torch import nn
 
 from esm_lit.streaming import ESMNStream
-from esm_lit.systems.esmn_core import build_parts
+from esm_lit.runtime.parts import build_parts
 
 SETTINGS = dict(memory="world", memory_size=96, pu_dim=32, pu_kwargs={"width": 8, "hidden": 32}, recent_window=6,
                 radius_m=3.0, alpha=0.0)

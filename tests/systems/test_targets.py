@@ -7,7 +7,7 @@ import numpy as np
 import torch
 
 from esm_lit.geometry import agent_to_map, grid_to_world, world_to_agent
-from esm_lit.systems.targets import world_windows
+from esm_lit.runtime.targets import world_windows
 
 
 def test_a_free_block_lands_at_its_egocentric_cell():

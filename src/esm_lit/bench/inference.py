@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from esm_lit.streaming import ESMNStream
-from esm_lit.systems.esmn_core import build_parts
+from esm_lit.runtime.parts import build_parts
 
 
 def _rss_mb() -> float:

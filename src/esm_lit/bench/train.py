@@ -17,7 +17,7 @@ import lightning as L
 import torch
 import torch.nn.functional as F
 
-from esm_lit.systems._optim import chunk_slices
+from esm_lit.optim import chunk_slices
 from esm_lit.systems.bvu import BVURecurrentSystem
 
 B, T, K, S, N = 8, 32, 8, 64, 32

@@ -13,9 +13,9 @@ import numpy as np
 import torch
 
 from data_modules.episode_windows import EpisodeWindowDataModule
-from esm_lit.evaluation._io import new_figure, save_figure
-from esm_lit.systems._build import bvu_from_checkpoint
-from esm_lit.systems.preprocess import network_to_uint8
+from esm_lit.artifacts.files import new_figure, save_figure
+from esm_lit.checkpoints import bvu_from_checkpoint
+from esm_lit.runtime.preprocess import network_to_uint8
 
 
 @torch.no_grad()

@@ -20,11 +20,12 @@ import torch
 from data_modules.episode_windows import EpisodeWindowDataModule
 from esm_lit.episodes import episode_dirs, read_meta
 from esm_lit.evaluation._episodes import episode_worlds, world_group
-from esm_lit.evaluation._io import write_table
+from esm_lit.artifacts.files import write_table
+from esm_lit.artifacts.logged import log_figure
 from esm_lit.evaluation.curves import plot_map_curves, write_curves_csv
 from esm_lit.metrics.map_curves import MapCurves
 from esm_lit.models import ChanceMapper
-from esm_lit.systems._build import bvu_from_checkpoint
+from esm_lit.checkpoints import bvu_from_checkpoint
 
 METRICS = ("mse", "cor", "mi", "mi_binned", "occupancy")
 TABLE_KEYS = ("mse", "cor", "mi", "mi_binned", "mi_binned_null", "free_iou", "free_f1")
@@ -110,7 +111,6 @@ def run(root: str | Path, out_dir: str | Path, models: dict[str, str], split: st
     write_curves_csv(out_dir / "fig5_curves.csv", csv_series, metrics=("mse", "cor", "mi", "mi_binned", "free_iou",
                                                                        "free_f1"))
     if loggers is not None:
-        from esm_lit.run.logging_utils import log_figure
         for g in groups:
             log_figure(loggers, f"fig5_{g}", out_dir / f"fig5_{g}.png")
     return {"table": rows, "curves": curves, "columns": ["group", "model", "t", "n_windows", *TABLE_KEYS]}

@@ -3,7 +3,7 @@
 ``run(root, out_dir, pu_ckpt=..., ...)`` compares the Place Unit with bag of words over SIFT (vocabulary learned on
 the training split's digit worlds, or loaded from ``vocab_path``), pixel-wise comparison and chance. For every test
 episode of a digit world: describe every frame, form the (T, T) similarity matrix, score each query frame by the
-best admissible earlier frame (``systems.loop_closure.best_matches``: closeness mask on the *measured* positions,
+best admissible earlier frame (``runtime.loop_closure.best_matches``: closeness mask on the *measured* positions,
 ``radius_m``, sqrt(10) m as the authors; recent-visit window ``recent_window``), and label it from the *true* poses
 with the tight ``label_radius_m`` (1 m, heading-free). Only the frames where the gate admits a candidate are
 scored (elsewhere every method scores 0: the gate, not the describer, decides). ``labels``:
@@ -14,7 +14,7 @@ scored (elsewhere every method scores 0: the gate, not the describer, decides). 
   (``metrics.loop_closure_labels``). With it a max over many random candidates still ranks revisits high (more
   candidates there), so chance stays far above its positive rate.
 
-**Sequence matching** (``systems.sequence_matching``, on by default: ``sequence_length`` 20 views ``sequence_step_m``
+**Sequence matching** (``runtime.sequence_matching``, on by default: ``sequence_length`` 20 views ``sequence_step_m``
 0.15 m apart, a radian turned counting ``sequence_turn_m`` 1 m): every method is scored a second time on the mean
 similarity of the views at the same measured progress before the two steps, rows "<method> + sequence";
 ``sequence_length=1`` leaves the paper's single-view rows only.
@@ -43,19 +43,20 @@ from typing import Any
 import numpy as np
 import torch
 
+from esm_lit.checkpoints import place_net_from_checkpoint
 from esm_lit.episodes import episode_dirs, read_episode
-from esm_lit.evaluation._io import new_figure, save_figure, write_table
+from esm_lit.artifacts.files import new_figure, save_figure, write_table
 from esm_lit.evaluation._progress import Progress
 from esm_lit.geometry import world_to_grid
 from esm_lit.metrics.loop_closure_pr import loop_closure_pr, pr_curve
 from esm_lit.metrics.loop_closure_scores import authors_similarity, loop_closure_labels, loop_closure_scores
 from esm_lit.models.pu import embedding_distance
-from esm_lit.systems.loop_closure import AUTHORS_RADIUS_M, best_matches, match_labels
-from esm_lit.systems.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
+from esm_lit.runtime.loop_closure import AUTHORS_RADIUS_M, best_matches, match_labels
+from esm_lit.baselines.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
                                               PlaceUnitDescriber, SiftOptions, check_bow_encoding,
                                               similarity_matrix)
-from esm_lit.systems.sequence_matching import SequenceSpec, sequence_similarity
-from esm_lit.systems.sequence_matching import progress as travelled
+from esm_lit.runtime.sequence_matching import SequenceSpec, sequence_similarity
+from esm_lit.runtime.sequence_matching import progress as travelled
 
 COLUMNS = ["method", "matching", "average_precision", "precision_at_full_recall", "recall_at_full_precision", "roc_auc",
            "authors_pr_auc", "authors_precision_at_full_recall", "n_frames", "n_positive", "positive_rate"]
@@ -75,16 +76,9 @@ def digit_episodes(root: str | Path, split: str) -> list[Path]:
 
 
 def place_unit(pu_ckpt: str | Path, batch_size: int = 64) -> PlaceUnitDescriber:
-    """The PU describer of a ``PlaceUnitSystem`` checkpoint (weights_only, strict keys)."""
-    from esm_lit.models import build_place_net
-    from esm_lit.systems.checkpoints import load_prefixed, read_checkpoint
-
-    h = read_checkpoint(pu_ckpt).get("hyper_parameters", {})
-    if "place_net" not in h:
-        raise ValueError(f"{pu_ckpt}: not a PlaceUnitSystem checkpoint (no 'place_net' hyperparameter)")
-    net = build_place_net(h["place_net"], image_size=h["image_size"], dim=h["dim"], **(h.get("net_kwargs") or {}))
-    load_prefixed(net, pu_ckpt, "net.")
-    return PlaceUnitDescriber(net.eval(), image_size=h["image_size"], distance=h["distance"], batch_size=batch_size)
+    """The PU describer of a ``PlaceUnitSystem`` checkpoint (``checkpoints.place_net_from_checkpoint``)."""
+    net, h = place_net_from_checkpoint(pu_ckpt)
+    return PlaceUnitDescriber(net, image_size=h["image_size"], distance=h["distance"], batch_size=batch_size)
 
 
 def bow_vocabulary(root: str | Path, train_split: str, k: int, vocab_path: str | Path | None, seed: int = 0,
@@ -127,7 +121,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         protocol: str = "ours", progress: bool = True, loggers: Any = None) -> dict[str, Any]:
     """Figure 6a/6c over the digit-world episodes of ``split`` (module docstring).
 
-    BoW keys (``systems.place_describers``): the vocabulary (``bow_words`` k-means words over SIFT of
+    BoW keys (``baselines.place_describers``): the vocabulary (``bow_words`` k-means words over SIFT of
     ``bow_frames_per_episode`` random frames of every ``train_split`` digit episode of ``train_root``, default
     ``root``; cached in ``vocab_path``) and descriptors (``SiftOptions``): frames resized to ``bow_sift_size``,
     ``bow_keypoints`` detect | dense | both, dense grid pitch ``bow_dense_step`` with keypoint diameters
@@ -138,7 +132,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     view, 2,048 words, square-rooted tf-idf. ``bow_sift_size=128 bow_dense_step=16 bow_dense_scales=[16]
     bow_words=256 bow_power=1`` is the original, untuned baseline.
 
-    Sequence keys (``systems.sequence_matching.SequenceSpec``, tuned on the same validation episodes):
+    Sequence keys (``runtime.sequence_matching.SequenceSpec``, tuned on the same validation episodes):
     ``sequence_length`` views, ``sequence_step_m`` metres of progress apart, ``sequence_turn_m`` metres per
     radian turned; ``sequence_length=1``: single views only (the paper's comparison).
 

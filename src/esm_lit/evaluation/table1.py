@@ -39,16 +39,15 @@ import numpy as np
 import torch
 
 from data_modules.long_episodes import LongEpisodeDataModule
-from esm_lit.evaluation._io import new_figure, save_figure, write_table
+from esm_lit.artifacts.files import new_figure, save_figure, write_table
 from esm_lit.evaluation._progress import Progress
-from esm_lit.evaluation.fig6 import place_unit
 from esm_lit.metrics import map_correlation as _mc, map_mse as _mm, map_mutual_information as _mi
-from esm_lit.models.corrector import MapCorrector
-from esm_lit.systems._build import bvu_from_checkpoint
-from esm_lit.systems._optim import check_choice
-from esm_lit.systems.checkpoints import load_prefixed, read_checkpoint
-from esm_lit.systems.esmn_core import build_core, parts_from_checkpoint
-from esm_lit.systems.targets import seen_world_map, world_windows
+from esm_lit.checkpoints import (bvu_from_checkpoint, corrector_from_checkpoint, esmn_parts_from_checkpoint,
+                                 place_net_from_checkpoint, read_hparams, system_from_checkpoint)
+from esm_lit.optim import check_choice
+from esm_lit.runtime.parts import build_core
+from esm_lit.systems.global_baselines import CNN3DDirectSystem, LSTMDirectSystem
+from esm_lit.runtime.targets import seen_world_map, world_windows
 
 COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "note"]
 #: row order of the table (the paper's)
@@ -80,22 +79,13 @@ def gt_world_map(batch: dict, t: int, gt: str = "seen") -> tuple[torch.Tensor, s
 
 
 def _baselines(lstm_ckpt, cnn3d_ckpt) -> dict[str, Any]:
-    from esm_lit.systems.global_baselines import CNN3DDirectSystem, LSTMDirectSystem
-
+    """{row name: system in eval mode} of the direct baselines given (the LSTM's weights all come from its own
+    checkpoint, not from its bvu_ckpt)."""
     out = {}
-    for name, cls, path in (("3D-CNN", CNN3DDirectSystem, cnn3d_ckpt), ("LSTM Direct", LSTMDirectSystem, lstm_ckpt)):
-        if path is None:
-            continue
-        ck = read_checkpoint(path)
-        h = dict(ck.get("hyper_parameters", {}))
-        if cls is LSTMDirectSystem:
-            h["bvu_ckpt"] = None  # the weights come from this checkpoint
-        try:
-            sys = cls(**h)
-        except TypeError as e:
-            raise ValueError(f"{path}: not a {cls.__name__} checkpoint ({e})") from None
-        sys.load_state_dict(ck["state_dict"])
-        out[name] = sys.eval()
+    if cnn3d_ckpt is not None:
+        out["3D-CNN"] = system_from_checkpoint(CNN3DDirectSystem, cnn3d_ckpt)
+    if lstm_ckpt is not None:
+        out["LSTM Direct"] = system_from_checkpoint(LSTMDirectSystem, lstm_ckpt, bvu_ckpt=None)
     return out
 
 
@@ -113,7 +103,7 @@ def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings):
     bvu = bvu_from_checkpoint(bvu_ckpt)
     out = {"HDU+BVU": ({"bvu": bvu, "place_net": None, "corrector": None}, settings)}
     if esmn_ckpt is not None:
-        parts, h = parts_from_checkpoint(esmn_ckpt)
+        parts, h = esmn_parts_from_checkpoint(esmn_ckpt)
         if (h["map_size"], h["map_extent"], h["image_size"]) != (settings["map_size"], settings["map_extent"],
                                                                    getattr(bvu.mapper, "image_size", h["image_size"])):
             raise ValueError(f"{esmn_ckpt}: its local maps / frames ({h['map_size']} cells, {h['map_extent']} m, "
@@ -125,15 +115,10 @@ def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings):
                 "pu_dim", "distance", "corrector", "state_from_memory")
         out[FINE_TUNED] = (parts, {**settings, **{k: h[k] for k in keep}, "store_embeddings": False})
     if pu_ckpt is not None:
-        pu = place_unit(pu_ckpt)
-        corrector = None
-        if corrector_ckpt is not None:
-            h = read_checkpoint(corrector_ckpt)["hyper_parameters"]
-            corrector = MapCorrector(width=h["width"], depth=h["depth"])
-            load_prefixed(corrector, corrector_ckpt, "corrector.")
-            corrector.eval()
-        out["HDU+BVU+PU+GU"] = ({"bvu": bvu, "place_net": pu.net, "corrector": corrector},
-                                {**settings, "distance": pu.distance})
+        place_net, pu = place_net_from_checkpoint(pu_ckpt)
+        corrector = None if corrector_ckpt is None else corrector_from_checkpoint(corrector_ckpt)
+        out["HDU+BVU+PU+GU"] = ({"bvu": bvu, "place_net": place_net, "corrector": corrector},
+                                {**settings, "distance": pu["distance"]})
     return dict(sorted(out.items(), key=lambda kv: ROW_ORDER.index(kv[0])))
 
 
@@ -157,7 +142,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
     egomotion = check_choice(str(egomotion).lower(), ("measured", "true"), "egomotion")
     delta_key = "delta_measured" if egomotion == "measured" else "delta"
     check_choice(gt, ("seen", "episode"), "gt")
-    bvu_h = read_checkpoint(bvu_ckpt)["hyper_parameters"]
+    bvu_h = read_hparams(bvu_ckpt, "mapper", "BVU system")
     dm = LongEpisodeDataModule(root=str(root), split=split, image_size=int(bvu_h["image_size"]))
     dm.setup("test")
     settings = dict(memory=memory, memory_size=memory_size, alpha=alpha, radius_m=radius_m,

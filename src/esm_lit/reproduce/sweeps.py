@@ -123,7 +123,7 @@ def best_row(rows: list[dict[str, Any]], metric: str, mode: str) -> dict[str, An
 def write_sweep(name: str, rows: list[dict[str, Any]], keys: tuple[str, ...], metrics: tuple[str, ...],
                 objectives: tuple[tuple[str, str], ...], out: Path) -> dict[str, Any]:
     """``out/table.csv``, ``out/table.md`` and ``out/<name>.png``; returns what the report needs (JSON-able)."""
-    from esm_lit.evaluation._io import write_table
+    from esm_lit.artifacts.files import write_table
     metric, mode = objectives[0]
     best = best_row(rows, metric, mode)
     columns = ["job", *keys, *metrics, "status", "best", "error"]
@@ -140,7 +140,7 @@ def write_sweep(name: str, rows: list[dict[str, Any]], keys: tuple[str, ...], me
 def plot_lambda(rows: list[dict[str, Any]], keys: tuple[str, ...], objectives: tuple[tuple[str, str], ...],
                 path: Path) -> Path:
     """The objective against λ (one point per finished job; failed/NaN jobs left out)."""
-    from esm_lit.evaluation._io import new_figure, save_figure
+    from esm_lit.artifacts.files import new_figure, save_figure
     (key,), (metric, mode) = keys, objectives[0]
     pts = sorted((r[key], r[metric]) for r in rows if _finite(r[key]) and _finite(r[metric]))
     fig = new_figure(4.5, 3.2)
@@ -175,7 +175,7 @@ def plot_masks(rows: list[dict[str, Any]], keys: tuple[str, ...], objectives: tu
     """Two heatmaps, one per objective (loop-closure AP, global map correlation), over radius x recent window."""
     import numpy as np
 
-    from esm_lit.evaluation._io import new_figure, save_figure
+    from esm_lit.artifacts.files import new_figure, save_figure
     fig = new_figure(5.0 * len(objectives), 3.8)
     for i, (metric, _) in enumerate(objectives):
         ys, xs, grid = grid_of(rows, (keys[0], keys[1]), metric)

@@ -6,7 +6,7 @@ under its final name. ``AtomicCheckpointIO`` writes ``<folder>/.<name>.tmp-<pid>
 renames it over the target (``os.replace``, atomic on POSIX), so a checkpoint is either the old one or the new one.
 
 Loads (``trainer.fit/validate/test/predict(ckpt_path=...)``, auto-resume from ``last.ckpt``) go through
-``esm_lit.run.safe_checkpoint.load_weights_only``: ``torch.load(weights_only=True)`` whatever the environment says,
+``esm_lit.checkpoints.safe_load.load_weights_only``: ``torch.load(weights_only=True)`` whatever the environment says,
 and a checkpoint that needs pickled code is refused in one line naming the file.
 """
 from __future__ import annotations
@@ -20,6 +20,7 @@ import torch
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
 from esm_lit.atomic import write_bytes_atomic
+from esm_lit.checkpoints import load_weights_only
 
 
 class CheckpointWriteError(OSError):
@@ -42,7 +43,6 @@ class AtomicCheckpointIO(TorchCheckpointIO):
 
     def load_checkpoint(self, path: Any, map_location: Optional[Callable] = lambda storage, loc: storage,
                         weights_only: Optional[bool] = None) -> dict[str, Any]:
-        from esm_lit.run.safe_checkpoint import load_weights_only
         return load_weights_only(path, map_location=map_location)
 
     def remove_checkpoint(self, path: Any) -> None:

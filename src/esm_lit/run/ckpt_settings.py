@@ -16,7 +16,7 @@ from typing import Any, Iterable
 
 from omegaconf import DictConfig, OmegaConf
 
-from esm_lit.systems.checkpoints import same_setting
+from esm_lit.checkpoints import load_weights_only, same_setting
 
 
 class SettingsMismatch(ValueError):
@@ -119,7 +119,6 @@ def data_image_size_follows(cfg: DictConfig, image_size: Any, overrides: Iterabl
 def source_image_size(model: DictConfig) -> int | None:
     """The image size of the checkpoint a training stage starts from (``model.init_from``/``bvu_ckpt``/``pu_ckpt``),
     read weights-only; None without one."""
-    from esm_lit.run.safe_checkpoint import load_weights_only
     for key in _SOURCE_KEYS:
         path = model.get(key)
         if path:

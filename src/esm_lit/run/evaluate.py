@@ -20,7 +20,7 @@ from esm_lit.run.instantiate import (accepted_keys, callbacks_from, check_config
                                      model_from, target_class, trainer_from)
 from esm_lit.run.logging_utils import log_hyperparameters
 from esm_lit.run.run_dir import UNTRAINED, resolve_eval_ckpt, run_dir, write_result
-from esm_lit.run.safe_checkpoint import load_weights_only
+from esm_lit.checkpoints import load_weights_only
 from esm_lit.run.wandb_runs import finish_wandb
 
 STAGES = ("validate", "test", "predict")

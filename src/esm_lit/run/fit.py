@@ -23,7 +23,7 @@ from esm_lit.run.instantiate import (callbacks_from, check_config, datamodule_fr
                                      trainer_from)
 from esm_lit.run.logging_utils import log_hyperparameters
 from esm_lit.run.run_dir import last_checkpoint, resolve_fit_ckpt, run_dir, write_result
-from esm_lit.run.safe_checkpoint import load_weights_only
+from esm_lit.checkpoints import load_weights_only
 from esm_lit.run.wandb_runs import finish_wandb
 
 

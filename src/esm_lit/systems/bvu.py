@@ -35,9 +35,9 @@ from torchmetrics import MeanSquaredError, MetricCollection, PearsonCorrCoef
 
 from esm_lit.metrics import MapCorrelation, MapMSE, MapMutualInformation
 from esm_lit.models.merge import DEFAULT_LAM, MERGES, GatedMerge, merge_uses_lam
-from esm_lit.systems._build import build_bvu
-from esm_lit.systems._optim import adam_with_schedule, check_choice, chunk_slices, manual_step
-from esm_lit.systems.checkpoints import bvu_settings, load_prefixed, resolve_settings
+from esm_lit.models.bvu_factory import build_bvu
+from esm_lit.optim import adam_with_schedule, check_choice, chunk_slices, manual_step
+from esm_lit.checkpoints import bvu_settings, load_prefixed, resolve_settings
 
 #: mappers that come with their own fixed merge (``build_bvu``): ``merge`` and ``lam`` are not used
 FIXED_MERGE_MAPPERS = ("biclassi", "chance")

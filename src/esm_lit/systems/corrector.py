@@ -32,7 +32,7 @@ from esm_lit.geometry import warp_map
 from esm_lit.metrics.loop_closure_scores import admissible_pairs
 from esm_lit.models.corrector import MapCorrector
 from esm_lit.models.grid_memory import EgocentricMemory
-from esm_lit.systems._optim import adam_with_schedule, check_choice
+from esm_lit.optim import adam_with_schedule, check_choice
 from esm_lit.systems.bvu import paper_map_metrics
 
 

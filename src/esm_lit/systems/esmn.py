@@ -1,8 +1,8 @@
 """ESMNSystem: the composite Egocentric Spatial Memory Network (HDU + BVU + PU + GU + correction) over long episodes.
 
 Holds the BVU, Place Unit and corrector nn.Modules (never nested LightningModules) built from plain settings
-(``esmn_core.ESMN_DEFAULTS``), optionally loaded from their pretraining checkpoints by state-dict prefix with
-strict key checks, each part frozen or not. The step loop is ``esmn_core.ESMNCore`` (shared with ``ESMNStream``).
+(``core.ESMN_DEFAULTS``), optionally loaded from their pretraining checkpoints by state-dict prefix with
+strict key checks, each part frozen or not. The step loop is ``core.ESMNCore`` (shared with ``ESMNStream``).
 
 Settings follow the checkpoints: an architecture key (``FOLLOW_KEYS``) left at None (or an empty kwargs dict)
 takes the value the part checkpoint was trained with (``checkpoints.bvu_settings`` / ``pu_settings`` /
@@ -42,12 +42,13 @@ import torch.nn.functional as F
 from torchmetrics import MeanMetric, SumMetric
 
 from esm_lit.metrics import LoopClosurePR, MapCorrelation, MapMSE, MapMutualInformation
-from esm_lit.systems._optim import adam_with_schedule, check_choice, chunk_slices, manual_step
-from esm_lit.systems.checkpoints import (bvu_settings, corrector_settings, load_prefixed, pu_settings,
+from esm_lit.optim import adam_with_schedule, check_choice, chunk_slices, manual_step
+from esm_lit.checkpoints import (bvu_settings, corrector_settings, load_prefixed, pu_settings,
                                          resolve_settings)
-from esm_lit.systems.esmn_core import ESMN_DEFAULTS, ESMNCore, build_core, build_parts
-from esm_lit.systems.loop_closure import LABEL_RADIUS_M, match_labels
-from esm_lit.systems.targets import seen_windows, seen_world_map, world_windows
+from esm_lit.runtime.core import ESMNCore
+from esm_lit.runtime.parts import ESMN_DEFAULTS, build_core, build_parts
+from esm_lit.runtime.loop_closure import LABEL_RADIUS_M, match_labels
+from esm_lit.runtime.targets import seen_windows, seen_world_map, world_windows
 
 PARTS = ("bvu", "place_net", "corrector")
 #: settings that follow the part checkpoints when left at None (an architecture the weights were trained with)
@@ -78,7 +79,7 @@ def resolve_part_settings(given: dict, bvu_ckpt=None, pu_ckpt=None, corrector_ck
 
 
 class ESMNSystem(L.LightningModule):
-    """The composite ESMN. Settings of the parts: see ``esmn_core.ESMN_DEFAULTS`` (same keyword names).
+    """The composite ESMN. Settings of the parts: see ``core.ESMN_DEFAULTS`` (same keyword names).
 
     bvu_ckpt / pu_ckpt / corrector_ckpt: pretraining checkpoints, loaded with ``bvu_prefix`` ("bvu." of a BVU
     system), ``pu_prefix`` ("net." of a PlaceUnitSystem), ``corrector_prefix`` ("corrector." of a CorrectorSystem);

@@ -23,8 +23,8 @@ import torch
 import torch.nn.functional as F
 
 from esm_lit.models.baselines_global import CNN3DDirect, LSTMDirect
-from esm_lit.systems._optim import adam_with_schedule, chunk_slices, manual_step
-from esm_lit.systems.targets import world_windows
+from esm_lit.optim import adam_with_schedule, chunk_slices, manual_step
+from esm_lit.runtime.targets import world_windows
 
 
 def capacity_steps(n_frames: int, frame_every: int) -> int:
@@ -89,7 +89,7 @@ class LSTMDirectSystem(_GlobalTargets):
         self.save_hyperparameters()
         self.automatic_optimization = False
         from esm_lit.models import build_mapper
-        from esm_lit.systems.checkpoints import bvu_settings, load_prefixed, resolve_settings
+        from esm_lit.checkpoints import bvu_settings, load_prefixed, resolve_settings
 
         given = {k: (None if isinstance(v, dict) and not v else v) for k, v in
                  dict(mapper=mapper, image_size=image_size, map_size=map_size, mapper_kwargs=mapper_kwargs).items()}

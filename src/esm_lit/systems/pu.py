@@ -19,7 +19,7 @@ import torch
 from torchmetrics import MeanMetric
 
 from esm_lit.models import build_place_net, pair_distance, triplet_loss
-from esm_lit.systems._optim import adam_with_schedule, check_choice
+from esm_lit.optim import adam_with_schedule, check_choice
 
 
 def hardest_negative(anchor: torch.Tensor, negatives: torch.Tensor, distance: str) -> torch.Tensor:
@@ -99,7 +99,7 @@ class PlaceUnitSystem(L.LightningModule):
             return
         d_pos = torch.cat([p for p, _ in self._val_d]).numpy()
         d_neg = torch.cat([n for _, n in self._val_d]).numpy()
-        from esm_lit.systems.pu_figures import write_validation_outputs  # matplotlib only when figures are drawn
+        from esm_lit.artifacts.place_unit_figures import write_validation_outputs  # matplotlib only when figures are drawn
 
         write_validation_outputs(Path(tr.default_root_dir) / "figures", d_pos, d_neg, self._val_examples,
                                  tr.loggers or None)

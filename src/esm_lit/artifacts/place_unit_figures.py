@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from esm_lit.evaluation._io import new_figure, save_figure, write_table
+from esm_lit.artifacts.files import new_figure, save_figure, write_table
 
 
 def _image(x: torch.Tensor) -> np.ndarray:

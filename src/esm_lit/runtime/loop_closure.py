@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from esm_lit.metrics.loop_closure_scores import admissible_pairs
-from esm_lit.systems.sequence_matching import SequenceSpec, offset_frames, progress_increment
+from esm_lit.runtime.sequence_matching import SequenceSpec, offset_frames, progress_increment
 
 #: the authors' gates (authors_code.md 5.3): sqrt(10) m and 80 frames
 AUTHORS_RADIUS_M: float = float(np.sqrt(10.0))

@@ -39,25 +39,3 @@ def build_bvu(mapper: str = "small", merge: str = "tanh", image_size: int = 64, 
     else:
         raise ValueError(f"mapper={mapper!r}: choose one of {list(MAPPER_NAMES)}")
     return BVU(net, mrg, map_extent=map_extent, map_size=map_size, state_upsample=state_upsample)
-
-
-#: hyperparameters of a BVU system checkpoint that build_bvu takes
-BVU_KEYS = ("mapper", "merge", "image_size", "map_size", "map_extent", "state_upsample", "lam", "mapper_kwargs",
-            "merge_kwargs")
-
-
-def bvu_from_checkpoint(path, **overrides) -> BVU:
-    """The BVU of a ``BVUPerFrameSystem``/``BVURecurrentSystem`` checkpoint (weights_only, strict keys), eval mode.
-
-    ``overrides`` change settings without weights (e.g. ``merge`` for a parameter-free merge, ``state_upsample``).
-    """
-    from esm_lit.systems.checkpoints import load_prefixed, read_checkpoint
-
-    ckpt = read_checkpoint(path)
-    h = {k: ckpt.get("hyper_parameters", {})[k] for k in BVU_KEYS if k in ckpt.get("hyper_parameters", {})}
-    if "mapper" not in h:
-        raise ValueError(f"{path}: not a BVU system checkpoint (no 'mapper' hyperparameter)")
-    h.update(overrides)
-    bvu = build_bvu(**h)
-    load_prefixed(bvu, path, "bvu.")
-    return bvu.eval()

@@ -1,5 +1,5 @@
 """Writing evaluation outputs into a run folder: tables as CSV + Markdown, figures as PNG (atomically), and
-logging them through ``run.logging_utils`` when a Trainer or loggers are given."""
+logging them through ``artifacts.logged`` when a Trainer or loggers are given."""
 from __future__ import annotations
 
 import csv
@@ -12,6 +12,7 @@ from typing import Any, Iterable, Sequence
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from esm_lit.artifacts.logged import log_figure, log_table
 from esm_lit.atomic import write_bytes_atomic
 
 
@@ -34,7 +35,6 @@ def write_table(out_dir: str | os.PathLike, name: str, columns: Sequence[str], r
     paths = {"csv": write_bytes_atomic(out / f"{name}.csv", buf.getvalue().encode()),
              "md": write_bytes_atomic(out / f"{name}.md", ("\n".join(md) + "\n").encode())}
     if loggers is not None:
-        from esm_lit.run.logging_utils import log_table
         log_table(loggers, name, list(columns), rows)
     return paths
 
@@ -52,7 +52,6 @@ def save_figure(fig: Figure, out_dir: str | os.PathLike, name: str, loggers: Any
     fig.savefig(buf, format="png", bbox_inches="tight")
     path = write_bytes_atomic(Path(out_dir) / f"{name}.png", buf.getvalue())
     if loggers is not None:
-        from esm_lit.run.logging_utils import log_figure
         log_figure(loggers, name, path)
     return path
 

@@ -20,11 +20,12 @@ from typing import Any, Mapping
 import torch
 from torch import nn
 
+from esm_lit.checkpoints.safe_load import load_weights_only
+
 
 def read_checkpoint(path: str | os.PathLike) -> dict:
     """The checkpoint dict at ``path``, on the CPU, through the one weights-only loader
     (``run.safe_checkpoint.load_weights_only``); errors name the file."""
-    from esm_lit.run.safe_checkpoint import load_weights_only
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: checkpoint file not found")
@@ -34,30 +35,33 @@ def read_checkpoint(path: str | os.PathLike) -> dict:
     return ckpt
 
 
-def read_state_dict(path: str | os.PathLike) -> dict[str, torch.Tensor]:
-    """``state_dict`` of a Lightning checkpoint (or a bare state dict file); errors name the file."""
-    ckpt = read_checkpoint(path)
+def read_state_dict(path: str | os.PathLike, ckpt: dict | None = None) -> dict[str, torch.Tensor]:
+    """``state_dict`` of a Lightning checkpoint (or a bare state dict file); errors name the file. ``ckpt``: the
+    file's contents when already read (``read_checkpoint``), so a file is read once."""
+    ckpt = read_checkpoint(path) if ckpt is None else ckpt
     sd = ckpt.get("state_dict", ckpt)
     if not isinstance(sd, dict):
         raise ValueError(f"{path}: holds no state_dict")
     return sd
 
 
-def read_hparams(path: str | os.PathLike, required: str, kind: str) -> dict[str, Any]:
+def read_hparams(path: str | os.PathLike, required: str, kind: str, ckpt: dict | None = None) -> dict[str, Any]:
     """``hyper_parameters`` of a Lightning checkpoint of ``kind`` (a system name, for errors); ``required``: a key
-    every checkpoint of that kind has (ValueError naming the file when absent)."""
-    h = read_checkpoint(path).get("hyper_parameters")
+    every checkpoint of that kind has (ValueError naming the file when absent); ``ckpt``: as ``read_state_dict``."""
+    h = (read_checkpoint(path) if ckpt is None else ckpt).get("hyper_parameters")
     if not isinstance(h, Mapping) or required not in h:
         raise ValueError(f"{path}: not a {kind} checkpoint (no {required!r} hyperparameter)")
     return dict(h)
 
 
-def load_prefixed(module: nn.Module, path: str | os.PathLike, prefix: str, keep: tuple[str, ...] = ()) -> None:
+def load_prefixed(module: nn.Module, path: str | os.PathLike, prefix: str, keep: tuple[str, ...] = (),
+                  ckpt: dict | None = None) -> None:
     """Load the ``prefix``-ed entries of the checkpoint at ``path`` into ``module`` (strict key checks).
 
     keep: state-dict keys of ``module`` (without the prefix) that keep the value the module was built with (they
-    must still exist in the file): buffers that hold settings, not weights (e.g. a fixed merge's lambda)."""
-    sd = read_state_dict(path)
+    must still exist in the file): buffers that hold settings, not weights (e.g. a fixed merge's lambda);
+    ``ckpt``: as ``read_state_dict``."""
+    sd = read_state_dict(path, ckpt)
     sub = {k[len(prefix):]: v for k, v in sd.items() if k.startswith(prefix)}
     if not sub:
         heads = sorted({k.split(".")[0] + "." for k in sd})

@@ -31,7 +31,7 @@ from torch import nn
 
 from esm_lit.atomic import atomic_open
 from esm_lit.models.pu import pair_distance
-from esm_lit.systems.preprocess import frames_to_network
+from esm_lit.runtime.preprocess import frames_to_network
 
 
 class PlaceDescriber(Protocol):
