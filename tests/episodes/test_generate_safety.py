@@ -87,6 +87,6 @@ def test_worker_that_cannot_start_stops_the_command(tmp_path):
     assert p.returncode == 1, p.stderr
     assert time.monotonic() - t0 < 120
     lines = p.stderr.strip().splitlines()
-    assert lines == [f"esm-lit generate: a worker process could not start: ImportError: numba is broken (test shadow); "
-                     f"0 of 2 episodes to write were finished and are kept (run the same command again to finish)"]
+    assert lines == ["esm-lit generate: a worker process could not start: ImportError: numba is broken (test shadow); "
+                     "0 of 2 episodes to write were finished and are kept (run the same command again to finish)"]
     assert not list((tmp_path / "out").glob("train/*"))

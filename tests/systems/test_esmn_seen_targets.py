@@ -1,7 +1,6 @@
 """ESMN fine-tuning targets: what the agent had seen by each step (snapshots every k steps + the last k steps)."""
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
 

@@ -21,7 +21,7 @@ from lightning.pytorch.utilities import rank_zero_only
 from esm_lit.atomic import write_text_atomic
 
 
-def _loggers(trainer_or_loggers: Any) -> list[Any]:
+def loggers_of(trainer_or_loggers: Any) -> list[Any]:
     if hasattr(trainer_or_loggers, "loggers"):
         return list(trainer_or_loggers.loggers)
     if isinstance(trainer_or_loggers, (list, tuple)):
@@ -50,7 +50,7 @@ def log_figure(trainer_or_loggers: Any, key: str, png_path: str | Path, step: in
     if not png_path.is_file():
         raise FileNotFoundError(f"log_figure({key!r}): {png_path} does not exist")
     done = []
-    for lg in _loggers(trainer_or_loggers):
+    for lg in loggers_of(trainer_or_loggers):
         if isinstance(lg, WandbLogger):
             lg.log_image(key=key, images=[str(png_path)], step=step)
             done.append("wandb")
@@ -77,7 +77,7 @@ def log_table(trainer_or_loggers: Any, key: str, columns: Sequence[str], rows: I
     if any(len(r) != len(columns) for r in rows):
         raise ValueError(f"log_table({key!r}): every row needs {len(columns)} values ({columns})")
     done = []
-    for lg in _loggers(trainer_or_loggers):
+    for lg in loggers_of(trainer_or_loggers):
         if isinstance(lg, WandbLogger):
             lg.log_table(key=key, columns=columns, data=rows, step=step)
             done.append("wandb")

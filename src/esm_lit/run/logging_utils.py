@@ -14,6 +14,8 @@ from typing import Any
 from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 
+from esm_lit.artifacts.logged import loggers_of
+
 
 def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
     """Nested dicts -> {"a/b": value}; lists become strings (every logger takes them)."""
@@ -45,6 +47,6 @@ def log_hyperparameters(trainer_or_loggers: Any, cfg: DictConfig, model: Any) ->
             keep[k] = OmegaConf.to_container(v, resolve=True) if isinstance(v, DictConfig) else v
     params = flatten(keep)
     params.update(parameter_counts(model))
-    for lg in _loggers(trainer_or_loggers):
+    for lg in loggers_of(trainer_or_loggers):
         lg.log_hyperparams(params)
     return params

@@ -48,7 +48,6 @@ from esm_lit.models.pose_graph import PoseGraph
 from esm_lit.models.view_registration import Registration, ViewRegistration
 from esm_lit.models.pu import pair_distance
 from esm_lit.runtime.loop_closure import LoopClosureDetector, LoopClosureMatch
-from esm_lit.runtime.sequence_matching import SequenceSpec
 
 class ESMNCore:
     """One ESMN episode runner around existing sub-networks (no parameters of its own).
