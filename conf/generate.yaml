@@ -1,5 +1,5 @@
 # esm-lit generate [dataset=NAME] out_dir=PATH [workers=N] [key=value ...]
-# Schema: src/esm_lit/config/generate.py (GenerateConfig); presets: conf/dataset/*.yaml.
+# Schema: src/esm_lit/generation/schema.py (GenerateConfig); presets: conf/dataset/*.yaml.
 defaults:
   - generate_schema
   - dataset: quick

@@ -182,11 +182,25 @@ def trainer_progress(datamodule: Any) -> Callable[[], tuple[int, int]]:
     return progress
 
 
+def check_loader_settings(batch_size: Any, num_workers: Any) -> None:
+    """ValueError naming ``data.batch_size`` (an integer >= 1) or ``data.num_workers`` (an integer >= 0)."""
+    for key, value, low in (("batch_size", batch_size, 1), ("num_workers", num_workers, 0)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise ValueError(f"data.{key}={value!r}: must be an integer >= {low}")
+
+
+def _fitting(datamodule: Any) -> bool:
+    """Whether the datamodule's trainer is fitting (``trainer.fit``)."""
+    trainer = getattr(datamodule, "trainer", None)
+    return trainer is not None and getattr(trainer.state.fn, "value", None) == "fit"
+
+
 class EpisodeDataModuleBase:
     """Mixin for the episode LightningDataModules: split datasets and the four loaders.
 
     Subclasses set ``self.root``, ``self.batch_size``, ``self.num_workers``, ``self.seed``, ``self.splits``
-    ({stage: split name or None}) and implement ``make_dataset(split, train: bool) -> Dataset``.
+    ({stage: split name or None}) and implement ``make_dataset(split, train: bool) -> Dataset``. A stage whose split
+    is None has no loader (an EpisodeError when asked for one), except validation while fitting: no validation.
     """
 
     _datasets: dict[str, Dataset]
@@ -223,7 +237,10 @@ class EpisodeDataModuleBase:
     def train_dataloader(self) -> DataLoader:
         return self._loader("train")
 
-    def val_dataloader(self) -> DataLoader:
+    def val_dataloader(self) -> DataLoader | list:
+        """The val split's loader; none (``[]``: Lightning skips validation) when fitting with ``val_split=null``."""
+        if self.splits.get("val") is None and _fitting(self):
+            return []
         return self._loader("val")
 
     def test_dataloader(self) -> DataLoader:

@@ -41,6 +41,3 @@ class ConvertedEpisodeDataModule(EpisodeWindowDataModule):
         if not (Path(str(self.cache_dir)) / "manifest.json").exists():
             self.prepare_data()  # used outside a Trainer: convert now
         super().setup(stage)
-
-    def val_dataloader(self):
-        return [] if self.splits.get("val") is None else super().val_dataloader()

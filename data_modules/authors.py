@@ -21,16 +21,20 @@ DEFAULT_WORLDS = {"train": list(range(1, 15)), "val": [15], "test": list(range(1
 class AuthorsDataModule(ConvertedEpisodeDataModule):
     """root: the release folder (holds Data/ and pose/ or record/); cache_dir: where episodes are written;
     worlds: {split: [world numbers]}; stored_image_size: (H, W) of the stored frames; map_size, map_extent_m: map
-    geometry (extent <= 15.36 m, a multiple of 0.06 m). Other keyword arguments go to EpisodeWindowDataModule."""
+    geometry (extent <= 15.36 m, a multiple of 0.06 m); truncate: accept a release whose last windows are missing
+    (the episode ends where the maps do; realdata.authors.read_authors_world). Other keyword arguments go to
+    EpisodeWindowDataModule."""
 
     def __init__(self, root: str | None = None, cache_dir: str | None = None,
                  worlds: dict[str, list[int]] | None = None, stored_image_size: tuple[int, int] = (120, 160),
-                 map_size: int = 32, map_extent_m: float = 15.36, **kwargs: Any):
+                 map_size: int = 32, map_extent_m: float = 15.36, truncate: bool = False, **kwargs: Any):
         super().__init__(root, cache_dir, DEFAULT_WORLDS if worlds is None else worlds, **kwargs)
+        if not isinstance(truncate, bool):
+            raise ValueError(f"data.truncate must be true or false, got {truncate!r}")
         self.stored_image_size = tuple(int(v) for v in stored_image_size)
-        self.map_size, self.map_extent_m = int(map_size), float(map_extent_m)
+        self.map_size, self.map_extent_m, self.truncate = int(map_size), float(map_extent_m), truncate
 
     def convert(self) -> Path:
         return convert_authors_release(self.source, self.cache_dir, self.source_splits,
                                        image_size=self.stored_image_size, map_size=self.map_size,
-                                       map_extent_m=self.map_extent_m)
+                                       map_extent_m=self.map_extent_m, truncate=self.truncate)

@@ -29,8 +29,8 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from data_modules._common import (EpisodeDataModuleBase, EpisodeStore, decode_index, frames_to_tensor,
-                                  maps_to_tensor, split_episodes)
+from data_modules._common import (EpisodeDataModuleBase, EpisodeStore, check_loader_settings, decode_index,
+                                  frames_to_tensor, maps_to_tensor, split_episodes)
 from esm_lit.episodes import EpisodeError
 from esm_lit.geometry import relative
 
@@ -100,6 +100,9 @@ class EpisodeWindowDataModule(EpisodeDataModuleBase, L.LightningDataModule):
                  train_split: str | None = "train", val_split: str | None = "val", test_split: str | None = "test",
                  predict_split: str | None = "test"):
         super().__init__()
+        check_loader_settings(batch_size, num_workers)
+        if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+            raise ValueError(f"data.window={window!r}: must be an integer >= 1")
         self.save_hyperparameters()  # saved in checkpoints: a resume with other data settings is refused
         self.root, self.window, self.batch_size, self.num_workers = root, window, batch_size, num_workers
         self.seed, self.egomotion, self.image_size = seed, egomotion, image_size

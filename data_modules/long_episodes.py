@@ -29,8 +29,8 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
-from data_modules._common import (EpisodeDataModuleBase, EpisodeStore, decode_index, frames_to_tensor,
-                                  maps_to_tensor, split_episodes)
+from data_modules._common import (EpisodeDataModuleBase, EpisodeStore, check_loader_settings, decode_index,
+                                  frames_to_tensor, maps_to_tensor, split_episodes)
 from esm_lit.episodes import EpisodeError
 
 
@@ -88,6 +88,9 @@ class LongEpisodeDataModule(EpisodeDataModuleBase, L.LightningDataModule):
     def __init__(self, root: str | None = None, split: str = "test", image_size: int = 64, num_workers: int = 0,
                  max_steps: int | None = None, seed: int = 0, train_split: str | None = None):
         super().__init__()
+        check_loader_settings(1, num_workers)
+        if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1):
+            raise ValueError(f"data.max_steps={max_steps!r}: must be an integer >= 1, or null (whole episodes)")
         self.save_hyperparameters()  # saved in checkpoints: a resume with other data settings is refused
         self.root, self.image_size, self.num_workers, self.max_steps = root, image_size, num_workers, max_steps
         self.batch_size, self.seed = 1, seed

@@ -33,8 +33,8 @@ import torch
 from scipy.spatial import cKDTree
 from torch.utils.data import Dataset
 
-from data_modules._common import (EpisodeDataModuleBase, EpisodeStore, decode_index, frames_to_tensor,
-                                  split_episodes)
+from data_modules._common import (EpisodeDataModuleBase, EpisodeStore, check_loader_settings, decode_index,
+                                  frames_to_tensor, split_episodes)
 from esm_lit.episodes import EpisodeError
 from esm_lit.geometry import wrap_angle
 
@@ -155,6 +155,7 @@ class TripletDataModule(EpisodeDataModuleBase, L.LightningDataModule):
                  train_split: str | None = "train", val_split: str | None = "val", test_split: str | None = "test",
                  predict_split: str | None = "test"):
         super().__init__()
+        check_loader_settings(batch_size, num_workers)
         self.save_hyperparameters()  # saved in checkpoints: a resume with other data settings is refused
         self.root, self.r_pos, self.r_neg, self.batch_size = root, r_pos, r_neg, batch_size
         self.digits_negative, self.hard_negatives, self.hard_band = digits_negative, hard_negatives, hard_band

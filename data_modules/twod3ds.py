@@ -1,9 +1,10 @@
 """2D3DS-style trajectories as training windows: ``data=twod3ds data.root=<folder with area_N/>``.
 
-``prepare_data`` converts every ``<root>/<area>/sequences/*.txt`` trajectory into an esm_lit episode under
-``cache_dir`` (realdata/twod3ds.py: SE(2) poses from camera_rt_matrix, GT maps from depth-derived scans;
-atomic, finished episodes skipped); batches are EpisodeWindowDataModule's. Splits as the paper: areas 1, 2, 3, 4, 6
-train, area 5 test (2D3DS ships it as area_5a and area_5b), no validation split.
+``prepare_data`` converts every ``<root>/<area>/sequences/*.txt`` trajectory, or, in an area without sequence
+files (2D3DS as published), every camera location's images in frame-index order, into an esm_lit episode under
+``cache_dir`` (realdata/twod3ds.py: SE(2) poses from camera_rt_matrix, per-image intrinsics, GT maps from
+depth-derived scans; atomic, finished episodes skipped); batches are EpisodeWindowDataModule's. Splits as the
+paper: areas 1, 2, 3, 4, 6 train, area 5 test (2D3DS ships it as area_5a and area_5b), no validation split.
 """
 from __future__ import annotations
 

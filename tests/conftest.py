@@ -25,3 +25,21 @@ def authors_dir() -> Path:
     if not d.is_dir():
         pytest.skip(f"authors' fixture folder {d} is absent (it lives in ../shared beside the repo)")
     return d
+
+
+#: test folders whose small convolutions and grid_sample calls run on one intra-op thread: on a shared 2-core
+#: machine that is several times faster than two contending threads
+ONE_THREAD_DIRS = ("models", "runtime", "systems")
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread(request):
+    if request.path.parent.name not in ONE_THREAD_DIRS:
+        yield
+        return
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -37,3 +37,15 @@ def test_module_imports(name):
     if name in _OPTIONAL:
         pytest.skip(f"{name} needs an optional extra")
     importlib.import_module(name)
+
+
+def test_generate_command_loads_no_numba():
+    """``esm-lit generate`` plans, checks and writes the manifest without numba or the renderer (only the workers
+    load them, esm_lit.generation.workers): a fast start, and a broken numba is reported by a worker."""
+    import subprocess
+    import sys
+
+    code = ("import sys, esm_lit.generation.cli; "
+            "print(sorted(m for m in ('numba', 'esm_lit.sim.render', 'esm_lit.sim.laser') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip() == "[]"

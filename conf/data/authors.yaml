@@ -11,6 +11,7 @@ worlds:                                     # world numbers per split (one split
 stored_image_size: [120, 160]               # (H, W) of the stored frames
 map_size: 32
 map_extent_m: 15.36
+truncate: false                             # true: accept a release whose last map windows are missing
 window: 32
 batch_size: 8
 num_workers: 0

@@ -1,4 +1,5 @@
-# 2D3DS-style trajectories (area_N/data/{rgb,depth,pose} + area_N/sequences/*.txt), converted once into esm_lit
+# 2D3DS trajectories (area_N/data/{rgb,depth,pose}; area_N/sequences/*.txt when present, else one per camera
+# location in frame-index order), converted once into esm_lit
 # episodes with depth-derived laser GT. Paper splits: areas 1, 2, 3, 4, 6 train, area 5 test.
 # Usage: data=twod3ds data.root=FOLDER_WITH_AREAS ; see docs/real_data.md.
 _target_: data_modules.twod3ds.TwoD3DSDataModule

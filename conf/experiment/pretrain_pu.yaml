@@ -3,7 +3,7 @@
 # esm-lit fit experiment=pretrain_pu run_name=main
 # Triplets: positives within 1 m whose heading is within 45 deg of the anchor's (views that share the 90 deg field
 # of view), negatives 1.5-4 m away (the wrong places the loop-closure gate lets through), another decal in digit
-# worlds. docs/results.md (Figure 6) has the comparison with heading-free positives and far negatives.
+# worlds. docs/notes/2026-12-triplet-study.md has the comparison with heading-free positives and far negatives.
 defaults:
   - override /data: triplets
   - override /model: pu

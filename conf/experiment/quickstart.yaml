@@ -1,6 +1,6 @@
 # @package _global_
 # Minutes on a laptop CPU: a small recurrent BVU on a small maze dataset, CSV logs.
-# esm-lit generate dataset=quickstart && esm-lit fit experiment=quickstart
+# esm-lit generate dataset=quick out_dir=data/quickstart && esm-lit fit experiment=quickstart
 defaults:
   - override /data: maze
   - override /model: bvu_recurrent

@@ -11,20 +11,20 @@ import os
 import sys
 
 # Idle OpenMP threads sleep instead of spinning. On a shared or oversubscribed CPU, libgomp's default active wait
-# makes every numba/torch parallel call pay milliseconds (measured: a 20 us laser scan took 8 ms at load 2 on
-# 2 cores). Must be set before torch or numba load; export OMP_WAIT_POLICY=ACTIVE to restore the default.
+# makes every numba/torch parallel call pay milliseconds (docs/notes/2026-12-cost-measurements.md). Must be set
+# before torch or numba load; export OMP_WAIT_POLICY=ACTIVE to restore the default.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 #: name -> (module implementing ``main(argv)``, one-line description)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "generate": ("esm_lit.episodes.generate", "generate simulator episodes (Hydra config 'generate')"),
+    "generate": ("esm_lit.generation.cli", "generate simulator episodes (Hydra config 'generate')"),
     "fit": ("esm_lit.run.fit", "train an experiment: esm-lit fit experiment=NAME [key=value ...] [-m ...]"),
     "validate": ("esm_lit.run.validate", "validate a checkpoint: esm-lit validate experiment=NAME ckpt_path=..."),
     "test": ("esm_lit.run.test", "test a checkpoint: esm-lit test experiment=NAME ckpt_path=..."),
     "predict": ("esm_lit.run.predict", "predict with a checkpoint: esm-lit predict experiment=NAME ckpt_path=..."),
     "evaluate": ("esm_lit.evaluation.cli", "a paper evaluation: esm-lit evaluate fig4|fig5|fig6|table1 key=value ..."),
-    "reproduce": ("esm_lit.reproduce.pipeline", "the whole paper: esm-lit reproduce [preset=quick|paper] [out_dir=PATH]"),
-    "bench": ("esm_lit.bench", "measure speed figures: esm-lit bench [sim ...] [--json PATH]"),
+    "reproduce": ("esm_lit.reproduce.pipeline", "the whole paper: esm-lit reproduce [preset=quick|paper] [key=value ...]"),
+    "bench": ("esm_lit.bench", "measure speed figures: esm-lit bench [sections=[sim,...]] [json=PATH]"),
 }
 
 
@@ -33,7 +33,7 @@ def _usage() -> str:
     for name, (_, desc) in SUBCOMMANDS.items():
         lines.append(f"  {name:<10} {desc}")
     lines.append("")
-    lines.append("Each Hydra subcommand takes key=value overrides; `esm-lit <subcommand> --help` shows its config.")
+    lines.append("Every subcommand takes key=value Hydra overrides; `esm-lit <subcommand> --help` shows its config.")
     return "\n".join(lines)
 
 

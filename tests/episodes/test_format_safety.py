@@ -237,7 +237,7 @@ def test_remove_stale_keeps_live_writers(tmp_path):
     old.mkdir()
     live = d.parent / ".tmp-ep-live0000"
     live.mkdir()
-    with fmt._dir_lock(live):                        # what a running write_episode holds
+    with fmt.dir_lock(live):                        # what a running write_episode holds
         removed = fmt.remove_stale(d.parent)
     assert sorted(p.name for p in removed) == [".old-ep-dead0000", ".tmp-ep-dead0000"]
     assert sorted(p.name for p in d.parent.iterdir()) == [".tmp-ep-live0000", "ep"]

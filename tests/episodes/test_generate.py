@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from esm_lit.episodes import episode_dirs, is_complete, read_episode, read_manifest
-from esm_lit.episodes.generate import compose_config, generate, main
+from esm_lit.generation.cli import compose_config, generate, main
 
 W1, W2 = "maze:seed=3,rows=3,cols=3,corridor_width=1.6", "maze:seed=4,rows=3,cols=3,digits=true"
 TINY = [f"dataset.worlds=['{W1}']", f"dataset.loop_closure_worlds=['{W2}']", f"dataset.splits.test=['{W2}']",

@@ -8,7 +8,7 @@ import pytest
 
 from esm_lit import geometry as geo
 from esm_lit.episodes import episode_dirs, read_episode, read_manifest
-from esm_lit.episodes.generate import compose_config, generate
+from esm_lit.generation.cli import compose_config, generate
 from esm_lit.realdata.twod3ds import convert_twod3ds, read_twod3ds_sequence
 
 WALL = ("<model name='{n}'><static>1</static><pose>{x} {y} 0 0 0 0</pose><link name='l'><pose>0 0 1.5 0 0 0"

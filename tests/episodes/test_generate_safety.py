@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from esm_lit.episodes import is_complete
-from esm_lit.episodes.generate import main
+from esm_lit.generation.cli import main
 
 W = "maze:seed=3,rows=3,cols=3"
 SMALL = [f"dataset.worlds=['{W}']", "dataset.loop_closure_worlds=[]", "dataset.episodes_per_world=2",
@@ -80,7 +80,7 @@ def test_worker_that_cannot_start_stops_the_command(tmp_path):
     shadow.mkdir(parents=True)
     (shadow / "__init__.py").write_text("raise ImportError('numba is broken (test shadow)')\n")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(shadow.parent), os.environ.get("PYTHONPATH", "")]))
-    code = "import sys; from esm_lit.episodes.generate import main; sys.exit(main(sys.argv[1:]))"
+    code = "import sys; from esm_lit.generation.cli import main; sys.exit(main(sys.argv[1:]))"
     t0 = time.monotonic()
     p = subprocess.run([sys.executable, "-c", code, *_args(tmp_path / "out", "workers=2")], env=env,
                        capture_output=True, text=True, timeout=180)

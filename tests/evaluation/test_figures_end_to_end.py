@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import re
 
 import lightning as L
@@ -45,6 +46,15 @@ def test_fig5_fig6_table1(dataset, tmp_path, capsys):
     assert abs(chance[4] - 1 / 3) < 0.05  # uniform maps vs a mostly-empty GT: MSE of U(0,1) ~ 1/3 (paper .321)
     for f in ("fig5_maze.png", "fig5_table.csv", "fig5_table.md", "fig5_curves.csv"):
         assert (tmp_path / "f5" / f).is_file()
+    # the command line runs the same evaluation: conf/evaluate/fig5.yaml composed with key=value overrides
+    assert cli(["evaluate", "fig5", f"root={dataset}", f"out_dir={tmp_path / 'f5cli'}", f"models.BVU={bvu}",
+                "logger=none"]) == 0
+    res = json.loads((tmp_path / "f5cli" / "result.json").read_text())
+    bvu_rows = [r for r in out5["table"] if r[1] == "BVU"]
+    assert len(res["table"]) == len(bvu_rows) and res["status"] == "ok"
+    for got, want in zip(res["table"], bvu_rows):
+        assert got == [pytest.approx(float(v)) if isinstance(v, float) or hasattr(v, "dtype") else v
+                       for v in want]
     capsys.readouterr()
     out6 = fig6.run(dataset, tmp_path / "f6", pu_ckpt=pu, recent_window=40, bow_words=32,
                     vocab_path=tmp_path / "f6" / "vocab.npz")

@@ -96,7 +96,7 @@ def test_posegraph_kwargs_reach_the_graph_and_the_registration_by_name():
     h = dict(memory="world", memory_size=100, corrector="posegraph", place_net="small", image_size=32,
              corrector_kwargs={"register_every": 2, "every": 8, "max_turn_deg": 20.0})
     core = build_core(build_parts(h), h)
-    assert (core.pose_graph.register_every, core.pose_graph.every) == (2, 8)
-    assert core.registration.fraction == 1.0 and len(core.registration.eps) == 21 * 17 * 17
+    assert (core.correction.graph.register_every, core.correction.graph.every) == (2, 8)
+    assert core.correction.registration.fraction == 1.0 and len(core.correction.registration.eps) == 21 * 17 * 17
     with pytest.raises(ValueError, match="corrector_kwargs.evry"):
         build_core(build_parts(h), {**h, "corrector_kwargs": {"evry": 8}})

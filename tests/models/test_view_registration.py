@@ -2,10 +2,12 @@
 a loop closure with it (an out-and-back route with a biased HDU)."""
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
-from torch import nn
 
 from esm_lit import geometry as G
 from esm_lit.models import BVU
@@ -13,8 +15,11 @@ from esm_lit.models.merge import GatedMerge
 from esm_lit.models.pose_graph import PoseGraph
 from esm_lit.models.view_registration import ViewRegistration
 from esm_lit.runtime.core import ESMNCore
+from esm_lit.runtime.corrections import NoCorrection, PoseGraphCorrection, RegistrationCorrection
 from esm_lit.runtime.parts import build_memory
 from esm_lit.runtime.loop_closure import LoopClosureDetector
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "runtime"))
+from stub_nets import FrameCode, FrameIsTheMap  # noqa: E402
 
 EXTENT = 7.68
 
@@ -56,22 +61,6 @@ def test_empty_views_and_bad_settings():
             ViewRegistration(EXTENT, **kw)
 
 
-class FrameIsTheMap(nn.Module):
-    """Frames are maps: value logits 20 * ch0, confidence logits 20 * ch1."""
-
-    map_size = 32
-
-    def forward(self, frames):
-        return 20.0 * frames[:, 0], 20.0 * frames[:, 1]
-
-
-class FrameCode(nn.Module):
-    """Place embedding = the first 8 pixels of channel 2 (the test sets a code per place)."""
-
-    def forward(self, frames):
-        return frames[:, 2].flatten(1)[:, :8]
-
-
 V1 = _view(1)
 HOME = torch.stack([2 * V1 - 1, torch.ones(32, 32), torch.ones(32, 32)])[None]     # the view at home, code +1
 FWD, TURN = np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.0, np.radians(10.0)])
@@ -91,10 +80,12 @@ def _frames(seed: int = 2) -> list[torch.Tensor]:
 def _core(kind: str) -> ESMNCore:
     bvu = BVU(FrameIsTheMap(), GatedMerge(), map_extent=EXTENT, map_size=32)
     det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=3.0, recent_window=40, alpha=0.9)
-    reg = ViewRegistration(EXTENT, fraction=1.0) if kind in ("register", "posegraph") else None
+    correction = {"none": NoCorrection, "register": lambda: RegistrationCorrection(ViewRegistration(EXTENT,
+                                                                                                    fraction=1.0)),
+                  "posegraph": lambda: PoseGraphCorrection(ViewRegistration(EXTENT, fraction=1.0),
+                                                           PoseGraph(every=4))}[kind]()
     return ESMNCore(bvu, FrameCode(), build_memory("world", 100, EXTENT / 32, 8, False, map_channels=2), det,
-                    store_embeddings=False, registration=reg,
-                    pose_graph=PoseGraph(every=4) if kind == "posegraph" else None)
+                    correction, store_embeddings=False)
 
 
 def test_the_core_corrects_its_pose_on_a_loop_closure():
@@ -116,7 +107,8 @@ def test_the_core_corrects_its_pose_on_a_loop_closure():
     core, truth = out["posegraph"][2], out["posegraph"][3]
     dead = G.integrate(np.array(BIASED))
     far = 70  # on the way back
-    e_dead, e_graph = (np.hypot(*G.relative(truth[far], p[far])[:2]) for p in (dead, np.asarray(core.poses)))
+    e_dead, e_graph = (np.hypot(*G.relative(truth[far], p[far])[:2]) for p in (dead,
+                                                                                np.asarray(core.correction.poses)))
     assert e_graph < 0.5 * e_dead
 
 
@@ -127,7 +119,7 @@ def test_the_pose_graph_redraw_is_the_map_drawn_on_those_poses():
     core.reset()
     for frame, d in zip(frames[:-1], BIASED[:-1]):  # no loop closure yet: the map is drawn on the biased poses
         core.step(frame, torch.tensor(d, dtype=torch.float32)[None])
-    core._redraw(truth[:-1])
+    core.correction.redraw(core, truth[:-1])
     ref = _core("none")
     ref.reset()
     for frame, d in zip(frames[:-1], G.deltas_from_poses(truth[:-1])):
@@ -141,7 +133,7 @@ def test_posegraph_needs_registration_and_a_world_memory():
     bvu = BVU(FrameIsTheMap(), GatedMerge(), map_extent=EXTENT, map_size=32)
     with pytest.raises(ValueError, match="registration"):
         ESMNCore(bvu, FrameCode(), build_memory("world", 100, EXTENT / 32, 8, False, map_channels=2), None,
-                 pose_graph=PoseGraph())
+                 PoseGraphCorrection(None, PoseGraph()))
     with pytest.raises(ValueError, match="world-frame memory"):
         ESMNCore(bvu, FrameCode(), build_memory("egocentric", 100, EXTENT / 32, 8, False, map_channels=2), None,
-                 registration=ViewRegistration(EXTENT), pose_graph=PoseGraph())
+                 PoseGraphCorrection(ViewRegistration(EXTENT), PoseGraph()))

@@ -1,4 +1,5 @@
-"""esm-lit reproduce: argument checks, stage resume, the report; esm-lit evaluate: key checks."""
+"""esm-lit reproduce: the presets (conf/reproduce/*.yaml) and their stage commands, argument checks, stage
+resume, the report; esm-lit evaluate: key checks."""
 from __future__ import annotations
 
 import json
@@ -9,25 +10,84 @@ import pytest
 
 from esm_lit.cli import main
 from esm_lit.evaluation.cli import parse_kwargs
-from esm_lit.reproduce.pipeline import Context, parse_args, stages
-from esm_lit.reproduce.presets import PRESETS, get_preset
+from esm_lit.reproduce.config import get_preset, preset_names, reproduce_config
+from esm_lit.reproduce.context import Context
 from esm_lit.reproduce.report import build_markdown, markdown_to_html, write_report
+from esm_lit.reproduce.stages import stages
+
+#: every stage's argv as the Python presets of commit 5d9a6df built them (reproduce/presets.py, before the presets
+#: became conf/reproduce/*.yaml), for a run in /OUT/reproduce whose fit stages left /CKPT/<stage>/last.ckpt
+ARGV_BEFORE = json.loads((Path(__file__).parent / "stage_argv_5d9a6df.json").read_text())
 
 
-def test_unknown_keys_and_presets_fail_before_work(tmp_path, capsys):
-    with pytest.raises(ValueError, match="unknown key 'presett'"):
-        parse_args(["presett=quick"])
-    assert main(["reproduce", "preset=nope", f"out_dir={tmp_path}"]) == 2
-    assert "preset='nope' is unknown" in capsys.readouterr().err
-    assert main(["reproduce", "only=train_everything", f"out_dir={tmp_path}"]) == 2
-    assert "unknown stage(s) ['train_everything']" in capsys.readouterr().err
-    assert not (tmp_path / "stages.json").exists()
+def _argv(ctx: Context) -> dict[str, list[str]]:
+    ctx.results = {s.name: {"status": "ok", "result": {"last_ckpt": f"/CKPT/{s.name}/last.ckpt"}}
+                   for s in stages() if s.kind == "fit"}
+    return {s.name: s.argv(ctx) for s in stages()}
+
+
+@pytest.mark.parametrize("name", sorted(ARGV_BEFORE))
+def test_yaml_presets_give_the_stage_commands_of_the_python_presets(name):
+    before = ARGV_BEFORE[name]
+    ctx = Context(get_preset(name), Path(before["out_dir"]), before["logger"], before["workers"], before["seed"])
+    assert [[s.name, s.kind, list(s.needs)] for s in stages()] == before["stages"]
+    got = _argv(ctx)
+    assert got.keys() == before["argv"].keys()
+    for stage, argv in before["argv"].items():
+        assert got[stage] == argv, stage
+
+
+def test_an_override_of_the_preset_changes_only_what_it_names(tmp_path):
+    base = reproduce_config(["preset=quick", f"out_dir={tmp_path}"])
+    assert base.name == "quick" and base.out_dir == str(tmp_path) and base.logger == "wandb" and base.workers == 2
+    changed = reproduce_config(["preset=quick", "sweeps.lambda_values=[0.25,0.75]", "seed=3", "only=[sweep_lambda]",
+                                "stages.train_bvu=['trainer.max_epochs=1']", "workers=1"])
+    assert changed.sweeps.lambda_values == [0.25, 0.75] and changed.seed == 3 and changed.only == ["sweep_lambda"]
+    a = _argv(Context(base, Path("/OUT"), "csv", 2, base.seed))
+    b = _argv(Context(changed, Path("/OUT"), "csv", 2, base.seed))
+    differ = {k for k in a if a[k] != b[k]}
+    assert differ == {"train_bvu", "sweep_lambda"}
+    assert "model.lam=0.25,0.75" in b["sweep_lambda"] and "model.lam=0.25,0.5,0.75" in a["sweep_lambda"]
+    assert "trainer.max_epochs=1" in b["train_bvu"] and "trainer.max_epochs=3" in a["train_bvu"]
+    assert [x for x in b["train_bvu"] if x.startswith(("trainer.", "data.batch", "model.mapper"))] == \
+        ["trainer.max_epochs=1"]  # the preset's list is replaced as a whole
+
+
+def test_every_preset_file_names_itself():
+    assert {"quick", "paper", "smoke"} <= set(preset_names())
+    for name in preset_names():
+        assert get_preset(name).name == name
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["presett=quick"], "unknown key 'presett'"),
+    (["preset=nope"], "preset='nope' is unknown; choose one of"),
+    (["only=[train_everything]"], "only: unknown stage(s) ['train_everything']"),
+    (["force=train_bvu,eval_fig4"], "Ambiguous value for argument 'force=train_bvu,eval_fig4' (a list is key=[a,b])"),
+    (["workers=two"], "workers: Value 'two' of type 'str' could not be converted to Integer"),
+    (["sweeps.lambda_valuse=[0.5]"], "unknown key 'sweeps.lambda_valuse'"),
+    (["sweeps.lambda_values=[0.5,1.5]"], "sweeps.lambda_values: [1.5] must be in (0, 1)"),
+    (["sweeps.recent_windows=[]"], "sweeps.recent_windows is empty"),
+    (["sweeps.mask_overrides=[limit_val_batches]"], "sweeps.mask_overrides: ['limit_val_batches'] are not key=value"),
+])
+def test_unknown_keys_values_and_presets_fail_before_work(argv, message, tmp_path, capsys):
+    assert main(["reproduce", *argv, f"out_dir={tmp_path / 'r'}"]) == 2
+    err = capsys.readouterr().err
+    assert f"esm-lit reproduce: {message}" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "r").exists()
+
+
+def test_help_lists_the_stages_and_the_composed_preset(capsys):
+    assert main(["reproduce", "--help", "preset=paper", "seed=4"]) == 0
+    out = capsys.readouterr().out
+    assert "stages: generate_maze, generate_indoor," in out and "sweep_masks" in out
+    assert "name: paper" in out and "seed: 4" in out and "presets: paper, quick, smoke" in out
 
 
 def test_every_preset_covers_every_dataset_and_training_stage():
     names = [s.name for s in stages()]
     assert names.index("pretrain_bvu") < names.index("train_bvu") < names.index("finetune_esmn")
-    for p in PRESETS.values():
+    for p in map(get_preset, preset_names()):
         assert set(p.datasets) == {"maze", "indoor", "maze_digits", "maze_long"}
         trained = {s.name for s in stages() if s.kind == "fit"}
         assert trained <= set(p.stages), f"preset {p.name} lacks stage budgets for {trained - set(p.stages)}"
@@ -78,7 +138,7 @@ def test_markdown_to_html_escapes_text():
 
 
 def test_evaluate_checks_keys_against_the_evaluation(capsys):
-    with pytest.raises(ValueError, match="unknown key 'modles'"):
+    with pytest.raises(ValueError, match="fig5: unknown key 'modles'"):
         parse_kwargs("fig5", ["root=a", "out_dir=b", "modles.BVU=c"])
     with pytest.raises(ValueError, match="missing required key 'models'"):
         parse_kwargs("fig5", ["root=a", "out_dir=b"])

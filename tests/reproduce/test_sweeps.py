@@ -13,8 +13,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from esm_lit.reproduce.pipeline import Context, run, stages
-from esm_lit.reproduce.presets import SweepBudget, get_preset
+from esm_lit.reproduce.config import get_preset
+from esm_lit.reproduce.context import Context
+from esm_lit.reproduce.pipeline import run
+from esm_lit.reproduce.stages import stages
 from esm_lit.reproduce.report import build_markdown, write_report
 from esm_lit.reproduce.sweeps import grid_of, lambda_argv, masks_argv, summarize, sweep_dir
 from esm_lit.run.run_dir import write_result
@@ -98,15 +100,6 @@ def test_a_sweep_whose_jobs_never_logged_the_objective_names_it(tmp_path):
         summarize("lambda", ctx)
 
 
-def test_sweep_budget_rejects_bad_grids():
-    with pytest.raises(ValueError, match=r"SweepBudget.lambda_values: \[1.5\] must be in \(0, 1\)"):
-        SweepBudget(lambda_values=(0.5, 1.5))
-    with pytest.raises(ValueError, match="SweepBudget.recent_windows is empty"):
-        SweepBudget(recent_windows=())
-    with pytest.raises(ValueError, match="SweepBudget.mask_overrides"):
-        SweepBudget(mask_overrides=("limit_val_batches",))
-
-
 def _ok_stages(tmp_path: Path) -> dict:
     ck = {s: {"status": "ok", "seconds": 1.0, "result": {"last_ckpt": str(tmp_path / f"{s}.ckpt")}}
           for s in ("pretrain_bvu", "train_bvu", "pretrain_pu", "pretrain_corrector", "finetune_esmn")}
@@ -144,7 +137,7 @@ def test_finished_sweep_stage_is_skipped_on_rerun(tmp_path):
     results["sweep_lambda"] = {"status": "ok", "seconds": 42.0, "argv": ["esm-lit", "fit", "-m"],
                                "result": {"best": {"model.lam": 0.5, "val/map_cor": 0.7}}}
     _ctx(tmp_path, results)
-    report, failed = run([f"out_dir={tmp_path}", "only=sweep_lambda", "logger=csv"])
+    report, failed = run([f"out_dir={tmp_path}", "only=[sweep_lambda]", "logger=csv"])
     after = json.loads((tmp_path / "stages.json").read_text())
     assert not failed and after["sweep_lambda"]["seconds"] == 42.0
     assert not (tmp_path / "logs").exists()  # nothing was run

@@ -40,3 +40,27 @@ def test_evaluate_names_a_bad_setting_without_a_traceback(capsys, tmp_path):
                  "logger=none"])
     err = capsys.readouterr().err
     assert code == 2 and "esm-lit evaluate fig6: protocol='paper'" in err and "Traceback" not in err
+
+
+def test_every_subcommand_has_help(capsys):
+    for name in SUBCOMMANDS:
+        assert main([name, "--help"]) == 0, name
+        assert capsys.readouterr().out.strip(), name
+
+
+def test_fit_help_lists_the_training_groups_only(capsys):
+    """conf/evaluate and conf/reproduce hold other subcommands' configs, not options of train.yaml's groups."""
+    assert main(["fit", "--help"]) == 0
+    groups = capsys.readouterr().out.split("config groups (group=option):")[1].split("\n\n")[0]
+    assert "  model " in groups and "evaluate" not in groups and "reproduce" not in groups
+
+
+def test_evaluate_reproduce_and_bench_share_the_override_grammar(capsys, tmp_path):
+    """A list is key=[a,b] and a misspelt key is named, one line, exit 2, whichever subcommand reads it."""
+    for argv, message in ((["evaluate", "fig5", "t_valuse=[1,2]"], "esm-lit evaluate fig5: unknown key 't_valuse'"),
+                          (["reproduce", f"out_dir={tmp_path}", "forse=[eval_fig4]"],
+                           "esm-lit reproduce: unknown key 'forse'"),
+                          (["bench", "sectoins=[sim]"], "esm-lit bench: unknown key 'sectoins'")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.strip() == err.strip().splitlines()[0] and message in err, (argv, err)

@@ -69,12 +69,9 @@ def test_wrong_type_fails_with_its_name(override, key):
 
 @pytest.mark.parametrize("schema", [s for s in SCHEMAS["model"].values()], ids=lambda s: s.__name__)
 def test_model_schema_fields_exist_on_the_system(schema):
-    """Drift check against the systems' __init__ (skips while a system has not landed yet)."""
+    """Drift check against the systems' __init__ (every system exists: a target that does not import fails)."""
     module, _, cls_name = schema._target_.rpartition(".")
-    try:
-        cls = getattr(importlib.import_module(module), cls_name)
-    except (ImportError, AttributeError) as e:
-        pytest.skip(f"{schema._target_} not importable yet ({e})")
+    cls = getattr(importlib.import_module(module), cls_name)
     params = inspect.signature(cls.__init__).parameters
     fields = [f.name for f in dataclasses.fields(schema) if not f.name.startswith("_")]
     assert [f for f in fields if f not in params] == []

@@ -93,7 +93,7 @@ def test_noise_statistics():
 def test_return_home_route_that_arrives_early_still_advances():
     """Regression: a 1,600-step return-home route in maze2_digits reached the home area with steps to spare and
     then looped forever (the goal was within reach, so driving made no step). Every step must be planned."""
-    from esm_lit.episodes.generate import episode_seed
+    from esm_lit.generation.jobs import episode_seed
     from esm_lit.sim.presets import get_world
 
     world = get_world("maze2_digits")

@@ -144,7 +144,7 @@ def test_view_registration_runs_in_the_module_and_the_stream_alike(tmp_path):
                      corrector_kwargs={"max_turn_deg": 6.0, "max_shift_m": 0.48, "min_score": 0.0})
     ref, outs = _module_and_stream(tmp_path, sys, frames, sample)
     c = sys.core.corrections
-    assert sys.core.registrations and c and all(b - a >= 2 for a, b in zip(c, c[1:]))
+    assert sys.core.correction.registrations and c and all(b - a >= 2 for a, b in zip(c, c[1:]))
     torch.testing.assert_close(outs[-1]["global"], ref["global"][0], atol=1e-5, rtol=1e-4)
     np.testing.assert_allclose(outs[-1]["pose"], sys.core.pose, atol=1e-6)
     with pytest.raises(ValueError, match="corrector_kwargs for corrector='register'"):

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from data_modules.long_episodes import LongEpisodeDataModule
-from esm_lit.episodes.generate import compose_config, generate
+from esm_lit.generation.cli import compose_config, generate
 from esm_lit.runtime.targets import seen_windows, world_windows
 
 WORLD = "maze:seed=3,rows=3,cols=3,corridor_width=1.6"

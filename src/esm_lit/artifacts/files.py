@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import os
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -54,8 +53,3 @@ def save_figure(fig: Figure, out_dir: str | os.PathLike, name: str, loggers: Any
     if loggers is not None:
         log_figure(loggers, name, path)
     return path
-
-
-def write_json(out_dir: str | os.PathLike, name: str, obj: Any) -> Path:
-    """``<out_dir>/<name>.json`` (sorted keys), atomically."""
-    return write_bytes_atomic(Path(out_dir) / f"{name}.json", json.dumps(obj, indent=1, sort_keys=True).encode())

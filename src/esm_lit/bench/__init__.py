@@ -1,17 +1,25 @@
-"""``esm-lit bench``: speed and memory figures, printed as ``name: value``.
+"""``esm-lit bench [sections=[sim,train]] [json=PATH] [quick=true]``: speed and memory figures, as ``name: value``.
 
-Sections are modules ``esm_lit.bench.<section>`` with ``run(args) -> dict[str, float | str]``; each figure is
-named ``<section>.<figure>``. ``esm-lit bench`` runs every section, ``esm-lit bench sim train`` a subset,
-``--json PATH`` also writes the figures to a file. Ratios are measured side by side in the same run.
+Sections are modules ``esm_lit.bench.<section>`` with ``run(settings) -> dict[str, float | str]`` (``settings``:
+:class:`BenchConfig`); each figure is named ``<section>.<figure>``. ``esm-lit bench`` runs every section,
+``sections=[sim,train]`` a subset, ``json=PATH`` also writes the figures to a file, ``quick=true`` measures for
+less time (noisier). The key=value arguments are Hydra overrides of conf/bench.yaml, as for every ``esm-lit``
+subcommand. Ratios are measured side by side in the same run.
 """
 from __future__ import annotations
 
-import argparse
 import importlib
 import json
 import math
 import sys
-from pathlib import Path
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import OmegaConf
+
+from esm_lit.atomic import write_text_atomic
+from esm_lit.run.hydra_app import compose_checked, settings_of
 
 #: section name -> module. Add a section by adding a module with ``run(args)`` and listing it here.
 SECTIONS: dict[str, str] = {
@@ -20,24 +28,55 @@ SECTIONS: dict[str, str] = {
     "train": "esm_lit.bench.train",
     "inference": "esm_lit.bench.inference",
     "models": "esm_lit.bench.models",
+    "sequence": "esm_lit.bench.sequence",
 }
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="esm-lit bench", description=__doc__.splitlines()[0])
-    p.add_argument("sections", nargs="*", help=f"subset of {list(SECTIONS)} (default: all available)")
-    p.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
-    p.add_argument("--quick", action="store_true", help="shorter measurements (noisier), for smoke tests")
-    return p
+@dataclass
+class BenchConfig:
+    sections: List[str] = field(default_factory=list)  # subset of SECTIONS ([]: every available one)
+    json: Optional[str] = None             # also write the figures to this JSON file
+    quick: bool = False                    # shorter measurements (noisier), for smoke tests
+
+
+def register_bench_schema() -> None:
+    ConfigStore.instance().store(name="bench_schema", node=BenchConfig)
+
+
+def bench_config(argv: list[str]) -> BenchConfig:
+    """The checked settings of ``esm-lit bench key=value ...``; ValueError naming a bad key or section."""
+    old = [a for a in argv if a in SECTIONS or a.split("=", 1)[0] in ("--json", "--quick")]
+    if old:  # the argparse form before the one grammar
+        raise ValueError(f"{old[0]!r}: settings are key=value: sections=[sim,train] json=PATH quick=true")
+    register_bench_schema()
+    settings = settings_of(compose_checked("bench", argv))
+    unknown = [n for n in settings.sections if n not in SECTIONS]
+    if unknown:
+        raise ValueError(f"sections: unknown section(s) {unknown}; choose from {list(SECTIONS)}")
+    return settings
+
+
+def _help(argv: list[str]) -> str:
+    try:
+        register_bench_schema()
+        text = OmegaConf.to_yaml(compose_checked("bench", [a for a in argv if a not in ("-h", "--help")]))
+    except ValueError as e:
+        text = f"(could not compose: {e})\n"
+    return (f"usage: esm-lit bench [sections=[{','.join(SECTIONS)}]] [json=PATH] [quick=true]\n\n"
+            f"sections: {', '.join(SECTIONS)}\n\n{__doc__.strip()}\n\n"
+            f"conf/bench.yaml, schema esm_lit.bench.BenchConfig; the composed config:\n\n{text}")
 
 
 def main(argv: list[str]) -> int:
-    args = _parser().parse_args(argv)
-    names = args.sections or list(SECTIONS)
-    unknown = [n for n in names if n not in SECTIONS]
-    if unknown:
-        print(f"esm-lit bench: unknown section(s) {unknown}; choose from {list(SECTIONS)}", file=sys.stderr)
+    if any(a in ("-h", "--help") for a in argv):
+        print(_help(argv))
+        return 0
+    try:
+        args = bench_config(argv)
+    except ValueError as e:
+        print(f"esm-lit bench: {e}", file=sys.stderr)
         return 2
+    names = args.sections or list(SECTIONS)
     figures: dict[str, float | str] = {}
     for name in names:
         try:
@@ -53,8 +92,5 @@ def main(argv: list[str]) -> int:
             shown = f"{value:.4g}" if isinstance(value, float) and math.isfinite(value) else value
             print(f"{full}: {shown}", flush=True)
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
-        tmp.write_text(json.dumps(figures, indent=1, sort_keys=True))
-        tmp.replace(args.json)
+        write_text_atomic(args.json, json.dumps(figures, indent=1, sort_keys=True))
     return 0

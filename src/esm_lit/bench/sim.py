@@ -7,8 +7,8 @@
 * ``miniworld_ratio``: ``frames_per_s`` / Gym-MiniWorld's 64x64 ``MiniWorld-Maze-v0`` step rate measured in the same
   run (headless: pyglet headless + EGL). A string "skipped: <reason>" when MiniWorld cannot run here.
 * ``threading``: numba's threading layer and OMP_WAIT_POLICY. On a shared machine, OpenMP's default active wait
-  (idle pool threads spin) can quantise every numba call to ~8 ms; ``OMP_WAIT_POLICY=PASSIVE`` (set before Python
-  starts) or ``NUMBA_THREADING_LAYER=workqueue`` avoids it (single-agent rate ~14x on the 2-core dev machine).
+  (idle pool threads spin) can quantise every numba call to milliseconds; ``OMP_WAIT_POLICY=PASSIVE`` (set before
+  Python starts) or ``NUMBA_THREADING_LAYER=workqueue`` avoids it (docs/notes/2026-12-cost-measurements.md).
 Targets on a 2-core machine: >= 10,000 frames/s batched and >= 20x MiniWorld.
 """
 from __future__ import annotations
@@ -18,16 +18,17 @@ import sys
 import time
 from typing import Any
 
+import numba
 import numpy as np
+
+from esm_lit.sim import gt
+from esm_lit.sim.laser import Laser, LaserSpec
+from esm_lit.sim.presets import get_world
+from esm_lit.sim.render import Renderer
+from esm_lit.sim.trajectory import Planner, TrajectorySpec
 
 
 def _pipeline(world_name: str, T: int):
-    from esm_lit.sim import gt
-    from esm_lit.sim.laser import Laser, LaserSpec
-    from esm_lit.sim.presets import get_world
-    from esm_lit.sim.render import Renderer
-    from esm_lit.sim.trajectory import Planner, TrajectorySpec
-
     world = get_world(world_name)
     poses, _ = Planner(world, TrajectorySpec()).plan(T, np.random.default_rng(0))
     renderer = Renderer(world, 64, 64, 90.0)
@@ -97,8 +98,6 @@ def run(args: Any) -> dict[str, float | str]:
 
     n_single = 32 if quick else 128
 
-    from esm_lit.sim import gt
-
     def single():
         # the rollout case: one frame per call, the last 32 scan polygons cached, maps for the newest step only
         verts, nverts, window = [], [], []
@@ -120,7 +119,6 @@ def run(args: Any) -> dict[str, float | str]:
         "gt_frames_per_s": _rate(gt_only, T, min_s),
         "frames_per_s_single": _rate(single, n_single, min_s),
     }
-    import numba
     out["threading"] = (f"{numba.threading_layer()} x{numba.get_num_threads()}, "
                         f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', 'unset')}")
     mw = _miniworld_rate(min_s)

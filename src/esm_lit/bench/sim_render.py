@@ -10,11 +10,14 @@ import time
 
 import numpy as np
 
+from esm_lit.geometry import world_grid_cell_centres
+from esm_lit.sim.occupancy import reachable_mask
+from esm_lit.sim.presets import get_world
+from esm_lit.sim.render import Renderer
+
 
 def random_free_poses(world, n: int, seed: int = 0, clearance: float = 0.3) -> np.ndarray:
     """(n, 3) poses at random reachable cell centres (clearance m from boxes) with random headings."""
-    from esm_lit.geometry import world_grid_cell_centres
-    from esm_lit.sim.occupancy import reachable_mask
     fm = reachable_mask(world, 0.1, clearance)
     xy = world_grid_cell_centres(fm.mask.shape, fm.origin, fm.cell)[fm.mask]
     rng = np.random.default_rng(seed)
@@ -23,8 +26,6 @@ def random_free_poses(world, n: int, seed: int = 0, clearance: float = 0.3) -> n
 
 def render_fps(world_name: str, batch: int, seconds: float = 2.0, parallel: bool = False, size: int = 64) -> float:
     """Frames per second of Renderer.render on ``world_name`` with ``batch`` poses per call."""
-    from esm_lit.sim.presets import get_world
-    from esm_lit.sim.render import Renderer
     world = get_world(world_name)
     r = Renderer(world, size, size, 90.0, parallel=parallel)
     poses = random_free_poses(world, 4096)

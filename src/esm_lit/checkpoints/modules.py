@@ -3,7 +3,8 @@
 Every file is read once, with ``torch.load(weights_only=True)`` (``safe_load.load_weights_only``), and every
 part is loaded by state-dict prefix with strict key checks (``weights.load_prefixed``). Errors name the file.
 
-* ``bvu_from_checkpoint``: the BVU of a ``BVUPerFrameSystem`` / ``BVURecurrentSystem`` checkpoint;
+* ``bvu_from_checkpoint``: the BVU of a ``BVUPerFrameSystem`` / ``BVURecurrentSystem`` checkpoint
+  (``bvu_and_settings_from_checkpoint``: with the settings it was built with);
 * ``place_net_from_checkpoint``: the place net (and its distance) of a ``PlaceUnitSystem`` checkpoint;
 * ``corrector_from_checkpoint``: the ``MapCorrector`` of a ``CorrectorSystem`` checkpoint;
 * ``esmn_parts_from_checkpoint``: the parts and settings of an ``ESMNSystem`` checkpoint;
@@ -19,23 +20,31 @@ from torch import nn
 from esm_lit.checkpoints.weights import load_prefixed, read_checkpoint, read_hparams
 from esm_lit.models import BVU, MapCorrector, build_place_net
 from esm_lit.models.bvu_factory import build_bvu
-from esm_lit.runtime.parts import ESMN_DEFAULTS, PARTS_PREFIXES, build_parts
+from esm_lit.runtime.parts import PARTS_PREFIXES, build_parts
+from esm_lit.settings import RUNTIME_KEYS, BVUSettings, CorrectorNetSettings, PlaceUnitSettings
 
-#: hyperparameters of a BVU system checkpoint that build_bvu takes
-BVU_KEYS = ("mapper", "merge", "image_size", "map_size", "map_extent", "state_upsample", "lam", "mapper_kwargs",
-            "merge_kwargs")
+#: hyperparameters of a BVU system checkpoint that build_bvu takes (``settings.BVUSettings``)
+BVU_KEYS = BVUSettings.keys()
 
 
-def bvu_from_checkpoint(path: str | os.PathLike, **overrides: Any) -> BVU:
-    """The BVU of a ``BVUPerFrameSystem``/``BVURecurrentSystem`` checkpoint, eval mode. ``overrides`` change
-    settings without weights (e.g. ``merge`` for a parameter-free merge, ``state_upsample``)."""
-    ckpt = read_checkpoint(path)
+def bvu_and_settings_from_checkpoint(path: str | os.PathLike, ckpt: dict | None = None,
+                                     **overrides: Any) -> tuple[BVU, dict[str, Any]]:
+    """(the BVU of a ``BVUPerFrameSystem``/``BVURecurrentSystem`` checkpoint in eval mode, the ``BVU_KEYS`` it was
+    built with). ``overrides`` change settings without weights (e.g. ``merge`` for a parameter-free merge,
+    ``state_upsample``); ``ckpt``: the file's contents when already read (``read_checkpoint``)."""
+    ckpt = read_checkpoint(path) if ckpt is None else ckpt
     h = read_hparams(path, "mapper", "BVU system (BVUPerFrameSystem / BVURecurrentSystem)", ckpt)
     h = {k: h[k] for k in BVU_KEYS if k in h}
     h.update(overrides)
     bvu = build_bvu(**h)
     load_prefixed(bvu, path, "bvu.", ckpt=ckpt)
-    return bvu.eval()
+    return bvu.eval(), h
+
+
+def bvu_from_checkpoint(path: str | os.PathLike, ckpt: dict | None = None, **overrides: Any) -> BVU:
+    """The BVU of a ``BVUPerFrameSystem``/``BVURecurrentSystem`` checkpoint, eval mode (``ckpt``, ``overrides``: as
+    ``bvu_and_settings_from_checkpoint``)."""
+    return bvu_and_settings_from_checkpoint(path, ckpt, **overrides)[0]
 
 
 def place_net_from_checkpoint(path: str | os.PathLike) -> tuple[nn.Module, dict[str, Any]]:
@@ -45,14 +54,14 @@ def place_net_from_checkpoint(path: str | os.PathLike) -> tuple[nn.Module, dict[
     h = read_hparams(path, "place_net", "PlaceUnitSystem", ckpt)
     net = build_place_net(h["place_net"], image_size=h["image_size"], dim=h["dim"], **(h.get("net_kwargs") or {}))
     load_prefixed(net, path, "net.", ckpt=ckpt)
-    return net.eval(), {k: h.get(k) for k in ("place_net", "image_size", "dim", "distance", "net_kwargs")}
+    return net.eval(), {k: h.get(k) for k in PlaceUnitSettings.keys()}
 
 
 def corrector_from_checkpoint(path: str | os.PathLike) -> MapCorrector:
     """The 3D-CNN ``MapCorrector`` of a ``CorrectorSystem`` checkpoint, eval mode."""
     ckpt = read_checkpoint(path)
     h = read_hparams(path, "global_size", "CorrectorSystem", ckpt)
-    corrector = MapCorrector(width=h["width"], depth=h["depth"])
+    corrector = MapCorrector(**{k: h[k] for k in CorrectorNetSettings.keys()})
     load_prefixed(corrector, path, "corrector.", ckpt=ckpt)
     return corrector.eval()
 
@@ -63,7 +72,7 @@ def esmn_parts_from_checkpoint(path: str | os.PathLike, **overrides: Any
     with strict keys). ``overrides`` change settings that hold no weights (memory kind and size, alpha, ...)."""
     ckpt = read_checkpoint(path)
     h = read_hparams(path, "memory_size", "ESMNSystem", ckpt)
-    h = {k: v for k, v in h.items() if k in ESMN_DEFAULTS}
+    h = {k: v for k, v in h.items() if k in RUNTIME_KEYS}
     h.update(overrides)
     parts = build_parts(h)
     for name, prefix in PARTS_PREFIXES.items():

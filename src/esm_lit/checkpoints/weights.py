@@ -21,6 +21,8 @@ import torch
 from torch import nn
 
 from esm_lit.checkpoints.safe_load import load_weights_only
+from esm_lit.settings import (BVU_ARCH_KEYS, CORRECTOR_CHECKPOINT_KEYS, PU_ESMN_NAMES, CorrectorNetSettings,
+                              PlaceUnitSettings)
 
 
 def read_checkpoint(path: str | os.PathLike) -> dict:
@@ -85,17 +87,13 @@ def load_prefixed(module: nn.Module, path: str | os.PathLike, prefix: str, keep:
 # ------------------------------------------------------------------------------------------------------------------
 # The settings a checkpoint was trained with, under ESMNSystem's names
 # ------------------------------------------------------------------------------------------------------------------
-#: ESMN key <- BVU system hyperparameter (BVUPerFrameSystem / BVURecurrentSystem): the BVU's architecture
-BVU_ARCH: dict[str, str] = {"mapper": "mapper", "merge": "merge", "image_size": "image_size", "map_size": "map_size",
-                            "map_extent": "map_extent", "state_upsample": "state_upsample",
-                            "mapper_kwargs": "mapper_kwargs", "merge_kwargs": "merge_kwargs"}
-#: ESMN key <- PlaceUnitSystem hyperparameter
-PU_ARCH: dict[str, str] = {"place_net": "place_net", "image_size": "image_size", "pu_dim": "dim",
-                           "pu_kwargs": "net_kwargs", "distance": "distance"}
+#: ESMN key <- BVU system hyperparameter (BVUPerFrameSystem / BVURecurrentSystem): the BVU's architecture, the same
+#: names (``settings.BVUSettings``' follow keys)
+BVU_ARCH: dict[str, str] = {k: k for k in BVU_ARCH_KEYS}
+#: ESMN key <- PlaceUnitSystem hyperparameter (``settings.PlaceUnitSettings``, renamed as the ESMN's keys)
+PU_ARCH: dict[str, str] = {PU_ESMN_NAMES.get(k, k): k for k in PlaceUnitSettings.keys()}
 #: ESMN key <- CorrectorSystem hyperparameter (map_size / map_extent must equal the BVU's)
-CORRECTOR_ARCH: dict[str, str] = {"correct_size": "global_size", "history": "history",
-                                  "history_every": "history_every", "map_size": "map_size",
-                                  "map_extent": "map_extent"}
+CORRECTOR_ARCH: dict[str, str] = dict(CORRECTOR_CHECKPOINT_KEYS)
 
 
 def _empty_as_none(v: Any) -> Any:
@@ -103,33 +101,36 @@ def _empty_as_none(v: Any) -> Any:
     return None if isinstance(v, Mapping) and not v else (dict(v) if isinstance(v, Mapping) else v)
 
 
-def bvu_settings(path: str | os.PathLike) -> dict[str, Any]:
-    """The architecture of a BVU system checkpoint (ESMN names, ``BVU_ARCH``) plus its ``lam``."""
-    h = read_hparams(path, "mapper", "BVU system (BVUPerFrameSystem / BVURecurrentSystem)")
+def bvu_settings(path: str | os.PathLike, ckpt: dict | None = None) -> dict[str, Any]:
+    """The architecture of a BVU system checkpoint (ESMN names, ``BVU_ARCH``) plus its ``lam``; ``ckpt``: as
+    ``read_state_dict``."""
+    h = read_hparams(path, "mapper", "BVU system (BVUPerFrameSystem / BVURecurrentSystem)", ckpt)
     out = {k: _empty_as_none(h[src]) for k, src in BVU_ARCH.items() if src in h}
     if "lam" in h:
         out["lam"] = None if h["lam"] is None else float(h["lam"])
     return out
 
 
-def pu_settings(path: str | os.PathLike) -> dict[str, Any]:
-    """The architecture of a PlaceUnitSystem checkpoint (ESMN names, ``PU_ARCH``)."""
-    h = read_hparams(path, "place_net", "PlaceUnitSystem")
+def pu_settings(path: str | os.PathLike, ckpt: dict | None = None) -> dict[str, Any]:
+    """The architecture of a PlaceUnitSystem checkpoint (ESMN names, ``PU_ARCH``); ``ckpt``: as
+    ``read_state_dict``."""
+    h = read_hparams(path, "place_net", "PlaceUnitSystem", ckpt)
     return {k: _empty_as_none(h[src]) for k, src in PU_ARCH.items() if src in h}
 
 
-def corrector_settings(path: str | os.PathLike) -> dict[str, Any]:
+def corrector_settings(path: str | os.PathLike, ckpt: dict | None = None) -> dict[str, Any]:
     """The architecture of a CorrectorSystem checkpoint (ESMN names): ``corrector="3dcnn"``, ``corrector_kwargs``
-    {width, depth} and ``CORRECTOR_ARCH``."""
-    h = read_hparams(path, "global_size", "CorrectorSystem")
+    (``settings.CorrectorNetSettings``: width, depth) and ``CORRECTOR_ARCH``; ``ckpt``: as ``read_state_dict``."""
+    h = read_hparams(path, "global_size", "CorrectorSystem", ckpt)
     out = {k: h[src] for k, src in CORRECTOR_ARCH.items() if src in h}
-    out.update(corrector="3dcnn", corrector_kwargs={k: h[k] for k in ("width", "depth") if k in h})
+    out.update(corrector="3dcnn", corrector_kwargs={k: h[k] for k in CorrectorNetSettings.keys() if k in h})
     return out
 
 
-def esmn_settings(path: str | os.PathLike) -> dict[str, Any]:
-    """The hyperparameters an ESMNSystem checkpoint was built with (every key, as saved)."""
-    return read_hparams(path, "memory_size", "ESMNSystem")
+def esmn_settings(path: str | os.PathLike, ckpt: dict | None = None) -> dict[str, Any]:
+    """The hyperparameters an ESMNSystem checkpoint was built with (every key, as saved); ``ckpt``: as
+    ``read_state_dict``."""
+    return read_hparams(path, "memory_size", "ESMNSystem", ckpt)
 
 
 def same_setting(a: Any, b: Any) -> bool:

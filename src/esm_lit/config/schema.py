@@ -6,15 +6,23 @@ Lightning's own groups (trainer, callbacks, logger) are passed through to Lightn
 checks them itself when they are instantiated.
 
 Model schemas mirror the systems' ``__init__`` keyword arguments (plain typed values only, so checkpoints load with
-``torch.load(weights_only=True)``); tests/run/test_schema.py checks every field exists on its target class.
+``torch.load(weights_only=True)``); tests/run/test_compose.py checks every field exists on its target class. The
+BVU, place unit, corrector and ESMN schemas are derived from the settings definitions the systems take
+(``esm_lit.settings``, ``settings_schema``), so a key is written once; tests/run/test_schema.py checks they equal
+their definitions.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Optional
+import types
+import typing
+from dataclasses import dataclass, field, make_dataclass
+from typing import Any, Dict, Iterable, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
+
+from esm_lit.settings import (ESMN_FOLLOW_KEYS, RECURRENT_ARCH_KEYS, BVUPerFrameSettings, BVURecurrentSettings,
+                              CorrectorSystemSettings, ESMNSettings, OptimSettings, PlaceUnitSystemSettings)
 
 
 # --------------------------------------------------------------------------------------------------------- data
@@ -71,125 +79,51 @@ class LongEpisodeDataConfig:
 
 
 # -------------------------------------------------------------------------------------------------------- model
-@dataclass
-class _BVUConfig:
-    mapper: str = "small"            # paper | authors | small | biclassi
-    merge: str = "tanh"              # tanh (paper Eq. 2) | clamp (authors) | gated
-    lam: Optional[float] = None      # the merge's lambda (tanh, gated); null = its default 0.5; clamp refuses it
-    image_size: int = 64
-    map_size: int = 32               # N cells
-    map_extent: float = 7.68         # metres spanned by the local map
-    state_upsample: int = 1
-    mapper_kwargs: dict[str, Any] = field(default_factory=dict)
-    merge_kwargs: dict[str, Any] = field(default_factory=dict)
-    lr: float = 2e-3
-    betas: tuple[float, float] = (0.5, 0.999)
-    schedule: str = "none"           # none | step
-    lr_step_size: int = 15000
-    lr_gamma: float = 0.1
+def settings_fields(settings: type, unset: Iterable[str] = ()) -> list[tuple[str, Any, Any]]:
+    """(name, type, field) of every key of ``settings`` (an ``esm_lit.settings`` definition) with the definition's
+    type and default; the keys in ``unset`` (those that follow a checkpoint) Optional and None; dict fields a dict
+    defaulting to {} (so ``model.mapper_kwargs.width=8`` works; {} means unset like None)."""
+    none = set(unset)
+    out: list[tuple[str, Any, Any]] = []
+    defaults = settings.defaults()
+    for key, tp in settings.types().items():
+        base = _strip_optional(tp)
+        if typing.get_origin(base) is dict or base is dict:
+            out.append((key, Dict[str, Any], field(default_factory=dict)))
+        elif key in none:
+            out.append((key, Optional[base], field(default=None)))
+        else:
+            out.append((key, tp, field(default=defaults[key])))
+    return out
 
 
-@dataclass
-class BVUPerFrameConfig(_BVUConfig):
-    _target_: str = "esm_lit.systems.bvu.BVUPerFrameSystem"
+def settings_schema(name: str, settings: type, target: str, unset: Iterable[str] = ()) -> type:
+    """The schema of the system ``target`` taking the keys of ``settings``: ``_target_`` and ``settings_fields``."""
+    return make_dataclass(name, [("_target_", str, field(default=target)), *settings_fields(settings, unset)])
 
 
-@dataclass
-class BVURecurrentConfig(_BVUConfig):
-    _target_: str = "esm_lit.systems.bvu.BVURecurrentSystem"
-    # null: from init_from's checkpoint, else BVURecurrentSystem.ARCH_DEFAULTS (paper mapper, gated merge, 32 cells)
-    mapper: Optional[str] = None
-    merge: Optional[str] = None
-    map_size: Optional[int] = None
-    map_extent: Optional[float] = None
-    state_upsample: Optional[int] = None
-    tbptt_k: Optional[int] = 8       # truncated-BPTT chunk length (None = full window)
-    grad_clip: float = 1.0
-    teacher_forcing: bool = False    # authors' m20 training: GT accumulated map as the previous state
-    init_from: Optional[str] = None  # checkpoint of a per-frame BVU to start from
-    init_prefix: str = "bvu.mapper."
-    bvu_init_target: str = "mapper"
+def _strip_optional(tp: Any) -> Any:
+    args = typing.get_args(tp)
+    if typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in args:
+        return next(a for a in args if a is not type(None))
+    return tp
 
 
-@dataclass
-class _OptimConfig:
-    lr: float = 2e-3
-    betas: tuple[float, float] = (0.5, 0.999)
-    schedule: str = "none"           # none | step (lr x lr_gamma every lr_step_size steps)
-    lr_step_size: int = 15000
-    lr_gamma: float = 0.1
+BVUPerFrameConfig = settings_schema("BVUPerFrameConfig", BVUPerFrameSettings, "esm_lit.systems.bvu.BVUPerFrameSystem")
+# architecture null: from init_from's checkpoint, else BVURecurrentSystem.ARCH_DEFAULTS (paper mapper, gated merge)
+BVURecurrentConfig = settings_schema("BVURecurrentConfig", BVURecurrentSettings,
+                                     "esm_lit.systems.bvu.BVURecurrentSystem", unset=RECURRENT_ARCH_KEYS)
+PlaceUnitConfig = settings_schema("PlaceUnitConfig", PlaceUnitSystemSettings, "esm_lit.systems.pu.PlaceUnitSystem")
+CorrectorConfig = settings_schema("CorrectorConfig", CorrectorSystemSettings,
+                                  "esm_lit.systems.corrector.CorrectorSystem")
+# the architecture keys and lam null: from the part checkpoints (bvu_ckpt / pu_ckpt / corrector_ckpt), else the
+# definition's defaults; an explicit value that disagrees with a checkpoint fails naming the key
+ESMNConfig = settings_schema("ESMNConfig", ESMNSettings, "esm_lit.systems.esmn.ESMNSystem",
+                             unset=(*ESMN_FOLLOW_KEYS, "lam"))
 
 
-@dataclass
-class PlaceUnitConfig(_OptimConfig):
-    _target_: str = "esm_lit.systems.pu.PlaceUnitSystem"
-    place_net: str = "small"         # place net name (models/pu.py PLACE_NETS: paper | authors | small)
-    image_size: int = 64
-    dim: int = 128                   # h(I_t) dimension
-    distance: str = "mse"            # D of Eq. 3: mse (paper) | l1 (authors)
-    net_kwargs: dict[str, Any] = field(default_factory=dict)
-    figures: bool = True             # validation distance histograms, example triplets, per-triplet table
-
-
-@dataclass
-class CorrectorConfig:
-    _target_: str = "esm_lit.systems.corrector.CorrectorSystem"
-    lr: float = 1e-3
-    betas: tuple[float, float] = (0.5, 0.999)
-
-
-@dataclass
-class ESMNConfig(_OptimConfig):
-    """Architecture keys default to None (an empty kwargs dict likewise): the value the part checkpoint
-    (bvu_ckpt / pu_ckpt / corrector_ckpt) was trained with, else ESMNSystem's built-in default; an explicit value
-    that disagrees with a checkpoint fails naming the key."""
-
-    _target_: str = "esm_lit.systems.esmn.ESMNSystem"
-    mapper: Optional[str] = None          # from bvu_ckpt (built-in: small)
-    merge: Optional[str] = None           # from bvu_ckpt (built-in: tanh)
-    lam: Optional[float] = None           # lambda of the merge; from bvu_ckpt (built-in 0.5), may be overridden
-    image_size: Optional[int] = None      # from bvu_ckpt / pu_ckpt (built-in 64); conf/model/esmn.yaml: data's
-    map_size: Optional[int] = None        # from bvu_ckpt (built-in 32)
-    map_extent: Optional[float] = None    # from bvu_ckpt (built-in 7.68 m)
-    state_upsample: Optional[int] = None  # from bvu_ckpt (built-in 1)
-    mapper_kwargs: dict[str, Any] = field(default_factory=dict)   # {} = from bvu_ckpt
-    merge_kwargs: dict[str, Any] = field(default_factory=dict)    # {} = from bvu_ckpt
-    place_net: Optional[str] = None       # from pu_ckpt (built-in small)
-    pu_dim: Optional[int] = None          # from pu_ckpt's dim (built-in 128)
-    pu_kwargs: dict[str, Any] = field(default_factory=dict)       # {} = pu_ckpt's net_kwargs
-    distance: Optional[str] = None        # from pu_ckpt (built-in mse)
-    memory: str = "world"                 # GU memory kind
-    memory_size: int = 500                # H = W of the GU memory, cells
-    store_embeddings: bool = True
-    loop_closure: bool = True
-    radius_m: float = 3.1622776601683795  # loop-closure closeness mask radius (authors: sqrt(10) m)
-    recent_window: int = 80               # recent-visit exclusion window, steps
-    alpha: float = 0.9                    # loop-closure threshold
-    sequence_length: int = 1              # views compared per loop-closure query (1: one view, the paper)
-    sequence_step_m: float = 0.15         # progress between two views of a sequence, metres
-    sequence_turn_m: float = 1.0          # progress per radian turned, metres
-    corrector: Optional[str] = None       # none | 3dcnn (paper) | register | posegraph; null: 3dcnn with corrector_ckpt
-    corrector_kwargs: dict[str, Any] = field(default_factory=dict)  # {} = corrector_ckpt's width/depth
-    history: int = 4
-    history_every: int = 16
-    correct_size: Optional[int] = 64      # memory window (cells) the corrector sees (None = the whole memory)
-    correct_gap: int = 80                 # minimum steps between two corrections
-    state_from_memory: bool = True        # BVU reads m_{t-1} from the GU memory (paper); False: BVU keeps its own
-    bvu_ckpt: Optional[str] = None        # pretrained BVU checkpoint
-    bvu_prefix: str = "bvu."
-    pu_ckpt: Optional[str] = None         # pretrained Place Unit checkpoint
-    pu_prefix: str = "net."
-    corrector_ckpt: Optional[str] = None  # pretrained map corrector checkpoint
-    corrector_prefix: str = "corrector."
-    freeze_bvu: bool = False
-    freeze_pu: bool = True
-    freeze_corrector: bool = True
-    egomotion: str = "measured"
-    tbptt_k: int = 32
-    grad_clip: float = 1.0
-    write_window: Optional[int] = None    # GU write window: central cells of the local map written per step (eq. 5's
-    #                                       mask R); null = the whole local map (the paper: w = h = map_size)
-    label_radius_m: float = 1.0           # val/test lc_ap: a recalled step within this many metres is a true closure
+#: the optimiser keys of the systems not derived from a definition of their own (settings.OptimSettings)
+_OptimConfig = make_dataclass("_OptimConfig", settings_fields(OptimSettings))
 
 
 # -------------------------------------------------------------------------------------------------------- paths

@@ -186,7 +186,7 @@ TMP_PREFIX, OLD_PREFIX = ".tmp-", ".old-"
 
 
 @contextmanager
-def _dir_lock(path: Path, blocking: bool = True) -> Iterator[bool]:
+def dir_lock(path: Path, blocking: bool = True) -> Iterator[bool]:
     """Exclusive flock on the folder ``path``; yields False when ``blocking=False`` and another process holds it.
     Filesystems without flock (some network mounts) yield True without a lock."""
     fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
@@ -219,7 +219,7 @@ def write_episode(episode: Episode, folder: str | os.PathLike) -> Path:
     tmp = folder.with_name(f"{TMP_PREFIX}{folder.name}-{uuid.uuid4().hex[:8]}")
     tmp.mkdir()
     try:
-        with _dir_lock(tmp):
+        with dir_lock(tmp):
             entries = {}
             for name, a in episode.arrays.items():
                 a = np.ascontiguousarray(a)
@@ -230,7 +230,7 @@ def write_episode(episode: Episode, folder: str | os.PathLike) -> Path:
             meta["n_steps"] = int(episode.arrays["pose"].shape[0])
             meta["arrays"] = entries
             _write_json_atomic(tmp / "meta.json", meta)
-            with _dir_lock(folder.parent):
+            with dir_lock(folder.parent):
                 if folder.exists() or folder.is_symlink():
                     old = folder.with_name(f"{OLD_PREFIX}{folder.name}-{uuid.uuid4().hex[:8]}")
                     os.rename(folder, old)
@@ -258,12 +258,12 @@ def remove_stale(parent: str | os.PathLike) -> list[Path]:
         if p.is_symlink() or not p.is_dir():
             continue
         if p.name.startswith(TMP_PREFIX):
-            with _dir_lock(p, blocking=False) as free:
+            with dir_lock(p, blocking=False) as free:
                 if free:
                     shutil.rmtree(p, ignore_errors=True)
                     removed.append(p)
         elif p.name.startswith(OLD_PREFIX):
-            with _dir_lock(parent):          # an .old- folder lives only inside a writer's swap
+            with dir_lock(parent):          # an .old- folder lives only inside a writer's swap
                 if p.exists():
                     shutil.rmtree(p, ignore_errors=True)
                     removed.append(p)

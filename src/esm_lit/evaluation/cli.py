@@ -1,9 +1,11 @@
 """``esm-lit evaluate <fig4|fig5|fig6|table1> key=value ...``: the paper's evaluations from the command line.
 
-Each name maps to ``esm_lit.evaluation.<name>.run``; every ``key=value`` (dotted keys make dicts, e.g.
-``models.BVU=ckpt models.Chance=chance``; values are parsed as YAML) becomes a keyword argument, checked against the
-function's signature before any work starts. ``logger=wandb|csv|tensorboard|none`` (default wandb, offline) logs
-the figures and tables; files always land in ``out_dir`` (PNG + CSV + Markdown) with ``result.json``.
+``<name>`` picks conf/evaluate/<name>.yaml, whose schema (evaluation/configs.py) holds the keyword arguments of
+``esm_lit.evaluation.<name>.run``; the ``key=value`` arguments are Hydra overrides, as for every ``esm-lit``
+subcommand (``models.BVU=ckpt``, lists ``t_values=[64,160]``, dicts ``register_kwargs={max_iter:5}``). A misspelt
+key, a wrong type or a missing required key fails with the key's name (one line, exit 2) before any work starts.
+``logger=wandb|csv|tensorboard|none`` (default wandb, offline) logs the figures and tables; files always land in
+``out_dir`` (PNG + CSV + Markdown) with ``result.json``.
 
 Examples::
 
@@ -14,8 +16,8 @@ Examples::
 """
 from __future__ import annotations
 
+import dataclasses
 import importlib
-import inspect
 import json
 import math
 import os
@@ -23,51 +25,44 @@ import sys
 from pathlib import Path
 from typing import Any
 
-EVALUATIONS = {
-    "fig4": "Figure 4: camera views, GT and predicted local maps every 4th of 32 steps",
-    "fig5": "Figure 5: MSE / correlation / MI over 32 steps, BVU vs BiClassi vs chance (+ IoU/F1, same-step)",
-    "fig6": "Figure 6a/6c: loop-closure PR curves, PU vs BoW vs pixel-wise vs chance, example pairs",
-    "table1": "Table I + Figure 6b: global maps at chosen t with 15 % egomotion noise",
-}
-_LOGGERS = ("wandb", "csv", "tensorboard", "none")
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from esm_lit.atomic import write_text_atomic
+from esm_lit.config import conf_dir
+from esm_lit.evaluation.configs import EVALUATIONS, register_evaluate_schemas, run_kwargs
+from esm_lit.run.hydra_app import compose_checked, settings_of
 
 
 def _usage() -> str:
-    lines = ["usage: esm-lit evaluate <name> key=value ...", "", "evaluations:"]
-    lines += [f"  {k:<8} {v}" for k, v in EVALUATIONS.items()]
+    lines = ["usage: esm-lit evaluate <name> key=value ...   (esm-lit evaluate <name> --help: its keys)", "",
+             "evaluations:"]
+    lines += [f"  {k:<8} {title}" for k, (_, title) in EVALUATIONS.items()]
     return "\n".join(lines) + "\n\n" + __doc__.split("\n\n", 1)[1]
 
 
-def parse_kwargs(name: str, argv: list[str]) -> tuple[dict[str, Any], str]:
-    """(kwargs for ``run``, logger name); ValueError naming a malformed or unknown key."""
-    from omegaconf import OmegaConf
+def compose(name: str, overrides: list[str]) -> DictConfig:
+    """conf/evaluate/<name>.yaml composed with ``overrides``; ValueError naming a bad key."""
+    if name not in EVALUATIONS:
+        raise ValueError(f"unknown evaluation {name!r}; choose one of {list(EVALUATIONS)}")
+    register_evaluate_schemas()
+    try:
+        return compose_checked(name, overrides, config_dir=conf_dir() / "evaluate")
+    except ValueError as e:
+        if str(e).startswith("unknown key"):
+            keys = ", ".join(f.name for f in dataclasses.fields(EVALUATIONS[name][0]))
+            raise ValueError(f"{name}: {e}; {name} takes {keys}") from None
+        raise ValueError(f"{name}: {e}") from None
 
-    logger = "wandb"
-    rest = []
-    for a in argv:
-        if "=" not in a:
-            raise ValueError(f"expected key=value, got {a!r}")
-        if a.startswith("logger="):
-            logger = a.split("=", 1)[1]
-            if logger not in _LOGGERS:
-                raise ValueError(f"logger={logger!r}: choose one of {_LOGGERS}")
-        else:
-            rest.append(a)
-    kwargs = OmegaConf.to_container(OmegaConf.from_dotlist(rest), resolve=True) if rest else {}
-    module = importlib.import_module(f"esm_lit.evaluation.{name}")
-    sig = inspect.signature(module.run)
-    allowed = [p for p in sig.parameters if p != "loggers"]
-    unknown = [k for k in kwargs if k not in allowed]
-    if unknown:
-        raise ValueError(f"{name}: unknown key {unknown[0]!r}; {name} takes {', '.join(allowed)}")
-    missing = [p.name for p in sig.parameters.values() if p.default is inspect.Parameter.empty
-               and p.name not in kwargs and p.name != "loggers"]
-    if missing:
-        raise ValueError(f"{name}: missing required key {missing[0]!r}")
-    for k, v in kwargs.items():  # tuples in signatures (t_values, methods) arrive as lists
-        if isinstance(v, list) and isinstance(sig.parameters[k].default, tuple):
-            kwargs[k] = tuple(v)
-    return kwargs, logger
+
+def parse_kwargs(name: str, argv: list[str]) -> tuple[dict[str, Any], str]:
+    """(keyword arguments for ``run``, logger name) from ``key=value`` overrides; ValueError naming a malformed,
+    unknown, mistyped or missing key."""
+    cfg = compose(name, argv)
+    try:
+        return run_kwargs(settings_of(cfg))
+    except ValueError as e:
+        raise ValueError(f"{name}: {e}") from None
 
 
 def make_loggers(kind: str, out_dir: Path, name: str) -> list[Any]:
@@ -94,12 +89,8 @@ def _jsonable(x: Any) -> Any:
         return x if math.isfinite(x) else None
     if isinstance(x, (int, str, bool)) or x is None:
         return x
-    try:
-        import numpy as np
-        if isinstance(x, np.generic):
-            return _jsonable(x.item())
-    except ImportError:  # pragma: no cover
-        pass
+    if isinstance(x, np.generic):
+        return _jsonable(x.item())
     return None  # arrays and tensors stay in the CSV files
 
 
@@ -119,12 +110,22 @@ def run_evaluation(name: str, kwargs: dict[str, Any], logger: str = "wandb") -> 
             exp = getattr(lg, "_experiment", None)
             if exp is not None and hasattr(exp, "finish"):
                 exp.finish()
-    out = {"task": f"evaluate {name}", "status": "ok", "title": EVALUATIONS[name], "run_dir": str(out_dir),
+    out = {"task": f"evaluate {name}", "status": "ok", "title": EVALUATIONS[name][1], "run_dir": str(out_dir),
            "columns": res.get("columns"), "table": _jsonable(res.get("table"))}
-    tmp = out_dir / "result.json.tmp"
-    tmp.write_text(json.dumps(out, indent=1))
-    tmp.replace(out_dir / "result.json")
+    write_text_atomic(out_dir / "result.json", json.dumps(out, indent=1))
     return out
+
+
+def _help(name: str, overrides: list[str]) -> str:
+    try:
+        text = OmegaConf.to_yaml(compose(name, overrides))
+    except ValueError as e:
+        text = f"(could not compose: {e})\n"
+    module = importlib.import_module(f"esm_lit.evaluation.{name}")
+    schema = EVALUATIONS[name][0]
+    return (f"usage: esm-lit evaluate {name} key=value ...   (??? = required)\n\n"
+            f"conf/evaluate/{name}.yaml, schema esm_lit.evaluation.configs.{schema.__name__}; the composed config:\n"
+            f"\n{text}\n{(module.__doc__ or '').strip()}")
 
 
 def main(argv: list[str]) -> int:
@@ -136,14 +137,12 @@ def main(argv: list[str]) -> int:
         print(f"esm-lit evaluate: unknown evaluation {name!r}; choose one of {list(EVALUATIONS)}", file=sys.stderr)
         return 2
     if any(a in ("-h", "--help") for a in rest):
-        module = importlib.import_module(f"esm_lit.evaluation.{name}")
-        print(f"esm-lit evaluate {name} key=value ...\n\nkeys: {inspect.signature(module.run)}\n\n"
-              f"{(module.__doc__ or '').strip()}")
+        print(_help(name, [a for a in rest if a not in ("-h", "--help")]))
         return 0
     try:
         kwargs, logger = parse_kwargs(name, rest)
     except ValueError as e:
-        print(f"esm-lit evaluate: {e}", file=sys.stderr)
+        print(f"esm-lit evaluate {e}", file=sys.stderr)
         return 2
     try:
         res = run_evaluation(name, kwargs, logger)

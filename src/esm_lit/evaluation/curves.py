@@ -14,6 +14,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from esm_lit.atomic import atomic_open
+
 TITLES = {
     "mse": "(a) normalized Mean Squared Error",
     "cor": "(b) Correlation",
@@ -90,7 +92,7 @@ def write_curves_csv(
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
+    with atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(CSV_FIELDS)
         for label, curves in series.items():

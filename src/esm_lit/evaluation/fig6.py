@@ -24,10 +24,12 @@ matrix of each episode min-max scaled as a whole (the PU's embedding distances, 
 similarities), the closeness gate on the *true* positions for PU, BoW and chance and no closeness gate for
 pixel-wise, every frame scored (0 where nothing is admissible), method-independent revisit labels (the authors
 hand-set theirs; here ``"place"`` labels within ``label_radius_m``). It puts numbers beside the paper's, but on
-routes that revisit as much as ours the true-position gate decides most of the ranking (docs/results.md).
+routes that revisit as much as ours the true-position gate decides most of the ranking
+(docs/notes/2026-12-fig6-authors-protocol.md).
 
 Labelling with the gate's own 3.16 m radius made almost every frame of a corridor maze a "revisit" and let the
-closeness gate alone decide (chance AP ~1). Scores of all episodes are pooled for ``metrics.loop_closure_pr``.
+closeness gate alone decide (docs/notes/2026-12-fig6-protocol-and-ranking.md). Scores of all episodes are pooled
+for ``metrics.loop_closure_pr``.
 
 Writes ``fig6c_pr.png`` (single views; with sequences a second panel), ``fig6_table.csv/.md`` (AP, precision at
 100 % recall, recall at 100 % precision, ROC-AUC, the authors' PR-AUC and precision at 100 % recall),
@@ -51,12 +53,13 @@ from esm_lit.geometry import world_to_grid
 from esm_lit.metrics.loop_closure_pr import loop_closure_pr, pr_curve
 from esm_lit.metrics.loop_closure_scores import authors_similarity, loop_closure_labels, loop_closure_scores
 from esm_lit.models.pu import embedding_distance
-from esm_lit.runtime.loop_closure import AUTHORS_RADIUS_M, best_matches, match_labels
+from esm_lit.runtime.loop_closure import best_matches, match_labels
 from esm_lit.baselines.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
                                               PlaceUnitDescriber, SiftOptions, check_bow_encoding,
                                               similarity_matrix)
 from esm_lit.runtime.sequence_matching import SequenceSpec, sequence_similarity
 from esm_lit.runtime.sequence_matching import progress as travelled
+from esm_lit.settings import LoopClosureSettings as _LC
 
 COLUMNS = ["method", "matching", "average_precision", "precision_at_full_recall", "recall_at_full_precision", "roc_auc",
            "authors_pr_auc", "authors_precision_at_full_recall", "n_frames", "n_positive", "positive_rate"]
@@ -110,16 +113,19 @@ def bow_vocabulary(root: str | Path, train_split: str, k: int, vocab_path: str |
 
 
 def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None, split: str = "test",
-        train_split: str = "train", radius_m: float = AUTHORS_RADIUS_M, recent_window: int = 80,
-        label_radius_m: float = 1.0, labels: str = "match",
+        train_split: str = "train", radius_m: float = _LC.radius_m, recent_window: int = _LC.recent_window,
+        label_radius_m: float = _LC.label_radius_m, labels: str = "match",
         bow_words: int = 2048, vocab_path: str | Path | None = None, methods: tuple[str, ...] | None = None,
         bow_sift_size: int = 64, bow_keypoints: str = "dense", bow_dense_step: int = 4,
         bow_dense_scales: tuple[float, ...] = (4.0,), bow_rootsift: bool = False, bow_color: str = "grey",
         bow_weighting: str = "tfidf", bow_pyramid: int = 0, bow_power: float = 0.5,
         bow_frames_per_episode: int = 64, train_root: str | Path | None = None,
-        sequence_length: int = 20, sequence_step_m: float = 0.15, sequence_turn_m: float = 1.0,
+        sequence_length: int = 20, sequence_step_m: float = _LC.sequence_step_m,
+        sequence_turn_m: float = _LC.sequence_turn_m,
         protocol: str = "ours", progress: bool = True, loggers: Any = None) -> dict[str, Any]:
-    """Figure 6a/6c over the digit-world episodes of ``split`` (module docstring).
+    """Figure 6a/6c over the digit-world episodes of ``split`` (module docstring). The gate and label keys
+    (radius_m, recent_window, label_radius_m, sequence_*) are the loop-closure settings
+    (``settings.LoopClosureSettings``) with their defaults there, except ``sequence_length`` (20 views here).
 
     BoW keys (``baselines.place_describers``): the vocabulary (``bow_words`` k-means words over SIFT of
     ``bow_frames_per_episode`` random frames of every ``train_split`` digit episode of ``train_root``, default
@@ -128,7 +134,7 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
     ``bow_dense_scales`` (default the pitch), ``bow_rootsift``, ``bow_color`` grey | opponent; encoding
     (``bow_histogram``): ``bow_weighting`` tfidf | tf, ``bow_pyramid`` spatial-pyramid levels, ``bow_power``
     (1: raw frequencies, 0.5: square-rooted). The defaults were tuned on the maze5 validation episodes
-    (docs/results.md, Figure 6c): a dense 4 px grid of 4 px keypoints (24 px descriptors) on the native 64 px
+    (docs/notes/2026-12-bow-tuning.md): a dense 4 px grid of 4 px keypoints (24 px descriptors) on the native 64 px
     view, 2,048 words, square-rooted tf-idf. ``bow_sift_size=128 bow_dense_step=16 bow_dense_scales=[16]
     bow_words=256 bow_power=1`` is the original, untuned baseline.
 

@@ -43,9 +43,10 @@ from esm_lit.artifacts.files import new_figure, save_figure, write_table
 from esm_lit.evaluation._progress import Progress
 from esm_lit.metrics import map_correlation as _mc, map_mse as _mm, map_mutual_information as _mi
 from esm_lit.checkpoints import (bvu_from_checkpoint, corrector_from_checkpoint, esmn_parts_from_checkpoint,
-                                 place_net_from_checkpoint, read_hparams, system_from_checkpoint)
+                                 place_net_from_checkpoint, read_checkpoint, read_hparams, system_from_checkpoint)
 from esm_lit.optim import check_choice
 from esm_lit.runtime.parts import build_core
+from esm_lit.settings import CorrectionSettings as _C, LoopClosureSettings as _LC, MemorySettings as _M
 from esm_lit.systems.global_baselines import CNN3DDirectSystem, LSTMDirectSystem
 from esm_lit.runtime.targets import seen_world_map, world_windows
 
@@ -97,10 +98,10 @@ def _baseline_maps(name: str, sys, frames: torch.Tensor, ts: list[int]) -> dict[
     return {t: maps[:, t - 1] for t in ts}
 
 
-def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings):
-    """{row name: (parts, settings)}: HDU+BVU from the BVU checkpoint, the full model from the parts and from
-    esmn_ckpt."""
-    bvu = bvu_from_checkpoint(bvu_ckpt)
+def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings, bvu_file=None):
+    """{row name: (parts, settings)}: HDU+BVU from the BVU checkpoint (``bvu_file``: its contents when already
+    read), the full model from the parts and from esmn_ckpt."""
+    bvu = bvu_from_checkpoint(bvu_ckpt, bvu_file)
     out = {"HDU+BVU": ({"bvu": bvu, "place_net": None, "corrector": None}, settings)}
     if esmn_ckpt is not None:
         parts, h = esmn_parts_from_checkpoint(esmn_ckpt)
@@ -118,22 +119,28 @@ def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings):
         place_net, pu = place_net_from_checkpoint(pu_ckpt)
         corrector = None if corrector_ckpt is None else corrector_from_checkpoint(corrector_ckpt)
         out["HDU+BVU+PU+GU"] = ({"bvu": bvu, "place_net": place_net, "corrector": corrector},
-                                {**settings, "distance": pu["distance"]})
+                                {**settings, "distance": pu["distance"],
+                                 "corrector": "none" if corrector is None else "3dcnn"})
     return dict(sorted(out.items(), key=lambda kv: ROW_ORDER.index(kv[0])))
 
 
 @torch.no_grad()
 def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: str | Path | None = None,
         corrector_ckpt: str | Path | None = None, lstm_ckpt: str | Path | None = None,
-        cnn3d_ckpt: str | Path | None = None, esmn_ckpt: str | Path | None = None, t_values: tuple[int, ...] = (448, 1580), split: str = "test",
-        memory: str = "world", memory_size: int = 200, alpha: float = 0.9, radius_m: float = float(np.sqrt(10)),
-        recent_window: int = 80, sequence_length: int = 1, sequence_step_m: float = 0.15,
-        sequence_turn_m: float = 1.0, history: int = 4, history_every: int = 16, correct_size: int | None = 64,
-        correct_gap: int = 80, state_from_memory: bool = True, egomotion: str = "measured", gt: str = "seen",
+        cnn3d_ckpt: str | Path | None = None, esmn_ckpt: str | Path | None = None,
+        t_values: tuple[int, ...] = (448, 1580), split: str = "test",
+        memory: str = _M.memory, memory_size: int = 200, alpha: float = _LC.alpha, radius_m: float = _LC.radius_m,
+        recent_window: int = _LC.recent_window, sequence_length: int = _LC.sequence_length,
+        sequence_step_m: float = _LC.sequence_step_m, sequence_turn_m: float = _LC.sequence_turn_m,
+        history: int = _C.history, history_every: int = _C.history_every, correct_size: int | None = _C.correct_size,
+        correct_gap: int = _C.correct_gap, state_from_memory: bool = _M.state_from_memory,
+        egomotion: str = "measured", gt: str = "seen",
         ceiling: bool = True, register: bool = True, register_gap: int = 20, register_kwargs: dict | None = None,
         posegraph: bool = True, posegraph_kwargs: dict | None = None, max_episodes: int | None = None,
         progress: bool = True, loggers: Any = None) -> dict[str, Any]:
-    """Table I + Figure 6b (module docstring). ``progress``: one line per model and episode on stderr
+    """Table I + Figure 6b (module docstring). The ESMN keys (memory ... state_from_memory) are those of
+    ``settings.ESMNSettings``, with their defaults there except ``memory_size`` (200 cells here). ``progress``: one
+    line per model and episode on stderr
     ("table1: HDU+BVU 1/3 episodes, 2001 steps, 95 s", and every 30 s within an episode; plain lines unless stderr
     is a terminal); False: silent."""
     out_dir = Path(out_dir)
@@ -142,7 +149,8 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
     egomotion = check_choice(str(egomotion).lower(), ("measured", "true"), "egomotion")
     delta_key = "delta_measured" if egomotion == "measured" else "delta"
     check_choice(gt, ("seen", "episode"), "gt")
-    bvu_h = read_hparams(bvu_ckpt, "mapper", "BVU system")
+    bvu_file = read_checkpoint(bvu_ckpt)  # read once: its settings here, its weights in _models
+    bvu_h = read_hparams(bvu_ckpt, "mapper", "BVU system", bvu_file)
     dm = LongEpisodeDataModule(root=str(root), split=split, image_size=int(bvu_h["image_size"]))
     dm.setup("test")
     settings = dict(memory=memory, memory_size=memory_size, alpha=alpha, radius_m=radius_m,
@@ -151,7 +159,7 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                     correct_size=correct_size, correct_gap=correct_gap, state_from_memory=state_from_memory,
                     map_extent=bvu_h["map_extent"], map_size=bvu_h["map_size"], store_embeddings=False,
                     pu_dim=128)
-    models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings)
+    models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings, bvu_file)
     for row, on, kind, kwargs in ((REGISTERED, register, "register", register_kwargs),
                                   (POSE_GRAPH, posegraph, "posegraph", posegraph_kwargs)):
         if on and "HDU+BVU+PU+GU" in models:  # the pretrained parts, our correction instead of the 3D-CNN

@@ -8,13 +8,13 @@ authors gated ESMN and BoW, not pixel-wise). score(b) = max similarity over admi
 """
 from __future__ import annotations
 
-import math
 
 import torch
 from torch import Tensor
 
 from esm_lit.metrics._checks import _as_real, check_finite
 from esm_lit.metrics._normalize import mat2gray
+from esm_lit.settings.loop_closure import AUTHORS_RADIUS_M, AUTHORS_RECENT_WINDOW
 
 KINDS = ("distance", "similarity")
 
@@ -30,7 +30,8 @@ def _check_poses(poses: Tensor | None, n: int) -> Tensor | None:
 
 
 def admissible_pairs(
-    n: int, poses: Tensor | None = None, recent_window: int = 80, radius: float | None = math.sqrt(10.0)
+    n: int, poses: Tensor | None = None, recent_window: int = AUTHORS_RECENT_WINDOW,
+    radius: float | None = AUTHORS_RADIUS_M
 ) -> Tensor:
     """(N, N) bool, [a, b] True when memory frame a may close a loop with query frame b.
 
@@ -68,8 +69,8 @@ def loop_closure_scores(
     matrix: Tensor,
     poses: Tensor | None = None,
     kind: str = "distance",
-    recent_window: int = 80,
-    radius: float | None = math.sqrt(10.0),
+    recent_window: int = AUTHORS_RECENT_WINDOW,
+    radius: float | None = AUTHORS_RADIUS_M,
 ) -> Tensor:
     """Per-query-frame loop-closure scores, the authors' candidate gating.
 
@@ -93,7 +94,8 @@ def loop_closure_scores(
     return torch.where(ok, sim, torch.zeros_like(sim)).amax(0)
 
 
-def loop_closure_labels(poses: Tensor, recent_window: int = 80, radius: float = math.sqrt(10.0)) -> Tensor:
+def loop_closure_labels(poses: Tensor, recent_window: int = AUTHORS_RECENT_WINDOW,
+                        radius: float = AUTHORS_RADIUS_M) -> Tensor:
     """Pose-derived labels: (N,) bool, frame b is a true revisit when some admissible frame a lies within radius.
 
     poses: (N, >=2) x, y in metres. The authors hand-set their labels instead (the final return stretch).

@@ -6,7 +6,13 @@ embedding was written). All windows are centred on the agent (egocentric, geomet
 left image-left, the agent at the corner shared by the central cells); window sizes must have the parity of the
 memory's (exactly centred). Memory cells are ``cell`` metres; local maps must be resampled to that cell first.
 
-* ``reset(batch=1)``; ``move(delta (B,3))`` relative poses (dx, dy, dtheta) metres / radians;
+* ``reset(batch=1)``; ``move(delta (B,3), host=None)`` relative poses (dx, dy, dtheta) metres / radians (``host``:
+  the same delta as a float64 numpy array when the caller has one, which a world-frame memory uses instead of
+  copying ``delta`` from the device); ``max_move_m``: the longest translation a move may make (half the extent);
+* ``detach()``: cut the autograd history of what it holds (between truncated-BPTT chunks; only the egocentric
+  memory keeps one); ``anchor(start_pose, origin)``: a world-frame memory's grid placed at the world ``origin``
+  with the agent at ``start_pose`` from the next ``reset`` (so ``world_map`` lines up with a GT world map), a no-op
+  for the egocentric one; ``world_frame``: whether it keeps a world-frame grid;
 * ``write_local(local (B,k,h,w), channel=0, read=None)``: eq. 5, M_t = (1 - R) M + R b with R the central h x w
   window (``read``: the window the update started from; world-frame memories then store the change only);
 * ``read_local(h, w, channel=0, count=None) -> (B,count,h,w)``: eq. 4, the centred window (count = map_channels);
@@ -60,12 +66,30 @@ class GridMemory(ABC):
         self.batch = 0
         self.reset(1)
 
+    #: whether the memory keeps a world-frame grid (the heads move, stored content is never resampled)
+    world_frame: bool = False
+
+    @property
+    def max_move_m(self) -> float:
+        """The longest translation one ``move`` may make and the memory still hold where it came from (metres):
+        half the H x W extent (a longer jump takes all the egocentric memory holds out of it, the world head off
+        its grid, everything the expandable memory holds out of its ``global_map`` view). ESMNStream refuses a
+        longer step; ``move`` itself does not check."""
+        return self.height * self.cell / 2
+
     # -- implementation hooks -------------------------------------------------------------------------------
     @abstractmethod
     def reset(self, batch: int = 1) -> None: ...
 
     @abstractmethod
-    def move(self, delta) -> None: ...
+    def move(self, delta, host: np.ndarray | None = None) -> None: ...
+
+    def detach(self) -> None:
+        """Cut the autograd history of the stored content (a no-op where writes detach already)."""
+
+    def anchor(self, start_pose, origin) -> None:
+        """Place a world-frame grid at world ``origin`` (x0, y0) with the agent at ``start_pose`` from the next
+        ``reset`` (a no-op for a memory without a world frame)."""
 
     @abstractmethod
     def _read_window(self, h: int, w: int, c0: int, c1: int) -> torch.Tensor: ...
@@ -149,12 +173,16 @@ class EgocentricMemory(GridMemory):
         self.memory = torch.zeros(batch, self.channels + 1, self.height, self.width, device=self.device,
                                   dtype=self.dtype)
 
-    def move(self, delta) -> None:
+    def move(self, delta, host: np.ndarray | None = None) -> None:
+        """Warp the whole memory by ``delta`` (a tensor keeps its autograd history; ``host`` is not used)."""
         if isinstance(delta, torch.Tensor):
             d = delta.reshape(-1, 3)
         else:
             d = torch.as_tensor(_delta_np(delta, self.batch))
         self.memory = G.warp_map(self.memory, d, self.height * self.cell)
+
+    def detach(self) -> None:
+        self.memory = self.memory.detach()
 
     def _read_window(self, h, w, c0, c1):
         rs, cs = self._centre_slices(h, w)
@@ -206,8 +234,15 @@ class _WorldFrameMemory(GridMemory):
         self.pose = np.repeat(self.start_pose[None], batch, axis=0)
         self._uv_cache: dict[int, tuple[tuple[bytes, bytes], dict]] = {}
 
-    def move(self, delta) -> None:
-        self.pose = G.compose(self.pose, _delta_np(delta, self.batch))
+    world_frame = True
+
+    def move(self, delta, host: np.ndarray | None = None) -> None:
+        """Move the heads: pose := pose o delta (``host``, when given, is ``delta`` as float64 numpy)."""
+        self.pose = G.compose(self.pose, _delta_np(delta if host is None else host, self.batch))
+
+    def anchor(self, start_pose, origin) -> None:
+        self.start_pose = np.asarray(start_pose, np.float64).reshape(3).copy()
+        self.origin = np.asarray(origin, np.float64).reshape(2).copy()
 
     def _pose_cache(self, b: int) -> dict:
         """Head b's memo of grid points and window boxes, emptied when its pose or the origin changes."""
@@ -445,10 +480,6 @@ class ExpandableMemory(_WorldFrameMemory):
         r0, r1 = rows if rows is not None else (r0, r1)
         c0, c1 = cols if cols is not None else (c0, c1)
         return torch.cat([self._get_region(b, r0, r1, c0, c1, channel, channel + 1) for b in range(self.batch)])[:, 0]
-
-    def memory_bytes(self) -> int:
-        """Bytes held by the allocated tiles."""
-        return sum(t.numel() * t.element_size() for t in self.tiles.values())
 
 
 __all__ = ["GridMemory", "EgocentricMemory", "WorldMemory", "ExpandableMemory"]

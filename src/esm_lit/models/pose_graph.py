@@ -15,7 +15,7 @@ relative pose p against the measured one z:
   ``gate`` are switched off and the graph is solved again, so a wrong registration does not bend the trajectory.
 
 Solved by Gauss-Newton on the dense normal equations (3K unknowns; ~200 keyframes for a 1,600-step episode at
-every = 8 cost a few ms per iteration). Jacobians are finite differences of ``geometry.compose`` /
+every = 8; cost: docs/notes/2026-12-cost-measurements.md). Jacobians are finite differences of ``geometry.compose`` /
 ``geometry.relative`` (the one convention module), vectorised over edges.
 """
 from __future__ import annotations

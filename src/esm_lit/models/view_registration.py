@@ -11,7 +11,7 @@ the current map by the cosine of the two free-space beliefs over the cells both 
 is accepted when its score is at least ``min_score`` and beats ``rel`` by ``min_gain``.
 
 No parameters are learned; one registration is a batched ``grid_sample`` of K = (2T + 1)(2S + 1)^2 maps
-(31 x 17 x 17 = 8,959 maps of 32 x 32 cells at the defaults, ~0.1 s on one CPU core).
+(31 x 17 x 17 = 8,959 maps of 32 x 32 cells at the defaults; its cost: docs/notes/2026-12-cost-measurements.md).
 """
 from __future__ import annotations
 

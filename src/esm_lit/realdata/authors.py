@@ -26,9 +26,13 @@ Conversions (geometry.py conventions):
 * delta_measured = delta, pose_measured = pose (the release has no odometry noise).
 
 The episode spans frames 1..L, L = the last frame that has a current-frame map; any camera frames after it (the
-authors' windows stop 32 frames before the end) are counted in ``meta['source']['unmapped_trailing_frames']`` and
-logged. A gap anywhere inside 1..L, fewer pose rows than frames, or an unreadable image raises SourceDataError
-naming the file.
+authors' windows ``i = 1:10:(F-32)`` for F camera frames stop 1..10 frames before the end) are counted in
+``meta['source']['unmapped_trailing_frames']`` and logged. SourceDataError naming the file(s), before the frames
+are decoded: a gap anywhere inside 1..L, fewer pose rows than frames, an unreadable image, two files naming one
+frame (``map_1_05.jpg`` and ``map_1_5.jpg``), current-frame maps of one frame from two windows whose free-space
+masks (>= 128) differ, a window start of ``1:10:(F-32)`` that is absent between present ones, or absent after the
+last present one. The last case (an incomplete release) is accepted with ``truncate=True``: the episode then ends
+at L as the maps do, and ``meta['source']['truncated']`` lists the missing window starts.
 """
 from __future__ import annotations
 
@@ -38,12 +42,15 @@ import os
 import re
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from esm_lit import geometry
 from esm_lit.episodes.format import Episode
-from esm_lit.realdata.io import SourceDataError, read_gray, read_rgb
+from esm_lit.realdata.cache import ConversionJob, build_dataset
+from esm_lit.realdata.io import read_gray, read_rgb
 from esm_lit.realdata.matfiles import load_pose_table
+from esm_lit.source_data import SourceDataError
 
 log = logging.getLogger(__name__)
 
@@ -52,6 +59,8 @@ AUTHORS_MAP_PX = 256
 AUTHORS_MAP_CELL_M = 0.06
 AUTHORS_HFOV_DEG = math.degrees(2.4)
 AUTHORS_WINDOW = 32
+#: the authors' window starts are 1, 1 + 10, ... (MATLAB ``1:10:(N-32)``, authors_code.md §4.3)
+AUTHORS_WINDOW_STRIDE = 10
 
 _CAMERA_RE = re.compile(r"^camera_(\d+)\.jpg$")
 _MAP_RE = re.compile(r"^map_(\d+)_(\d+)\.jpg$")
@@ -61,6 +70,23 @@ def body_to_agent_pose(table: np.ndarray) -> np.ndarray:
     """Pose rows [f, x, y, yaw, ...] (K, >=4) of the robot body -> agent poses (K, 3) (x, y, yaw + pi wrapped)."""
     t = np.asarray(table, dtype=np.float64)
     return np.stack([t[:, 1], t[:, 2], geometry.wrap_angle(t[:, 3] + np.pi)], axis=-1)
+
+
+def record_poses(record_path: str | os.PathLike, frames: tuple[int, int] | None = None) -> np.ndarray:
+    """Agent poses (T, 3) of a record file's rows (``rec_*.txt`` / ``pose*.mat``; body pose -> agent pose).
+
+    frames: (first, last) 1-based inclusive rows (default all). SourceDataError naming the file for a bad range or
+    fewer than 2 poses."""
+    record_path = Path(record_path)
+    table = load_pose_table(record_path)
+    if frames is not None:
+        lo, hi = int(frames[0]), int(frames[1])
+        if not 1 <= lo <= hi <= table.shape[0]:
+            raise SourceDataError(f"{record_path}: frames {frames} outside rows 1..{table.shape[0]}")
+        table = table[lo - 1:hi]
+    if table.shape[0] < 2:
+        raise SourceDataError(f"{record_path}: a trajectory needs at least 2 poses")
+    return body_to_agent_pose(table)
 
 
 def authors_map_to_free(img: np.ndarray, map_size: int, map_extent_m: float, where: str = "map") -> np.ndarray:
@@ -81,20 +107,73 @@ def authors_map_to_free(img: np.ndarray, map_size: int, map_extent_m: float, whe
     if n_px % map_size == 0:
         frac = geometry.block_mean(free, n_px // map_size)
     else:
-        import cv2
         frac = cv2.resize(free, (map_size, map_size), interpolation=cv2.INTER_AREA)
     return np.clip(np.round(frac * 255.0), 0, 255).astype(np.uint8)
 
 
 def _scan(folder: Path, pattern: re.Pattern) -> dict[tuple[int, ...], Path]:
+    """{numbers in the name: file} of the files of ``folder`` matching ``pattern``; SourceDataError naming both
+    files when two names give the same numbers (``camera_05.jpg`` and ``camera_5.jpg``)."""
     if not folder.is_dir():
         raise SourceDataError(f"{folder}: missing folder")
-    out = {}
-    for p in folder.iterdir():
+    out: dict[tuple[int, ...], Path] = {}
+    for p in sorted(folder.iterdir()):
         m = pattern.match(p.name)
         if m:
-            out[tuple(int(g) for g in m.groups())] = p
+            key = tuple(int(g) for g in m.groups())
+            if key in out:
+                what = f"frame {key[0]}" if len(key) == 1 else f"map (window {key[0]}, step {key[1]})"
+                raise SourceDataError(f"{out[key]} and {p}: two files name the same {what}; keep one")
+            out[key] = p
     return out
+
+
+def _free_mask(path: Path) -> np.ndarray:
+    return read_gray(path) >= 128
+
+
+def _check_duplicate_local_maps(local: dict[tuple[int, int], Path]) -> None:
+    """Current-frame maps of one frame from several windows must give the same free-space mask (>= 128, the
+    binarisation of ``authors_map_to_free``); byte-identical files are not decoded."""
+    by_frame: dict[int, list[Path]] = {}
+    for (i, k), p in sorted(local.items()):
+        by_frame.setdefault(i + k - 1, []).append(p)
+    for f, paths in sorted(by_frame.items()):
+        if len(paths) < 2:
+            continue
+        first = paths[0].read_bytes()
+        mask = None
+        for other in paths[1:]:
+            if other.read_bytes() == first:
+                continue
+            mask = _free_mask(paths[0]) if mask is None else mask
+            m2 = _free_mask(other)
+            if m2.shape != mask.shape or (m2 != mask).any():
+                n = "shape" if m2.shape != mask.shape else f"{int((m2 != mask).sum())} pixels"
+                raise SourceDataError(f"{paths[0]} and {other}: current-frame maps of frame {f} from two windows "
+                                      f"disagree ({n} of the free-space mask)")
+
+
+def _check_window_grid(world_dir: Path, windows: list[int], n_cameras: int, truncate: bool) -> list[int]:
+    """The authors' window starts ``1:10:(n_cameras-32)`` absent from ``windows`` after the last present one
+    (returned when ``truncate``, else SourceDataError); absent between present ones: always SourceDataError.
+    Present starts off that grid are not checked (nothing to compare them with)."""
+    grid = list(range(1, n_cameras - AUTHORS_WINDOW + 1, AUTHORS_WINDOW_STRIDE))
+    present = set(windows)
+    on_grid = all((i - 1) % AUTHORS_WINDOW_STRIDE == 0 for i in windows)
+    if on_grid:
+        gap = [i for i in grid if i < max(windows) and i not in present]
+        if gap:
+            raise SourceDataError(f"{world_dir / 'map_global' / f'map_{gap[0]}_1.jpg'}: missing (window {gap[0]} lies "
+                                  f"between windows {sorted(present)}; the authors' starts are 1, 11, 21, ...)")
+    missing = [i for i in grid if i > max(windows)]
+    if missing and not truncate:
+        raise SourceDataError(
+            f"{world_dir / 'map_global'}: {n_cameras} camera frames, so the authors' windows run to start "
+            f"{grid[-1]}, but the last window present starts at {max(windows)}: window(s) starting at "
+            f"{', '.join(map(str, missing))} are missing (map_<i>_1..32.jpg in map_global and map_global_local). "
+            f"An incomplete release? Pass truncate=True (data.truncate=true) to end the episode where the maps do")
+    return missing
 
 
 def find_pose_file(release_root: str | os.PathLike, world: int) -> Path:
@@ -111,12 +190,13 @@ def find_pose_file(release_root: str | os.PathLike, world: int) -> Path:
 
 def read_authors_world(world_dir: str | os.PathLike, pose_path: str | os.PathLike, *, episode_id: str,
                        split: str, image_size: tuple[int, int] = (120, 160), map_size: int = 32,
-                       map_extent_m: float = 15.36) -> Episode:
+                       map_extent_m: float = 15.36, truncate: bool = False) -> Episode:
     """Read one world folder of the release into an Episode (see the module docstring for every conversion).
 
     image_size: stored frame size (H, W) (area-resized); map_size, map_extent_m: our map geometry (the
-    "authors" preset is 32 cells over 15.36 m). Raises SourceDataError naming the file on bad input, before any
-    image is decoded.
+    "authors" preset is 32 cells over 15.36 m); truncate: accept windows missing at the end (the episode ends
+    where the maps do). Raises SourceDataError naming the file on bad input, before the frames are decoded (only
+    duplicate current-frame maps that are not byte-identical are decoded, to compare them).
     """
     world_dir = Path(world_dir)
     cams = _scan(world_dir / "camera_wd", _CAMERA_RE)
@@ -158,6 +238,7 @@ def read_authors_world(world_dir: str | os.PathLike, pose_path: str | os.PathLik
         windows.append(i)
     if not windows:
         raise SourceDataError(f"{world_dir / 'map_global'}: no accumulated map_<i>_<k>.jpg windows")
+    missing_windows = _check_window_grid(world_dir, windows, max(frames), bool(truncate))
     covered = set()
     for i in windows:
         covered.update(range(i, i + AUTHORS_WINDOW))
@@ -172,6 +253,7 @@ def read_authors_world(world_dir: str | os.PathLike, pose_path: str | os.PathLik
     if not np.array_equal(idx, np.arange(1, T + 1)):
         bad = int(np.nonzero(idx != np.arange(1, T + 1))[0][0])
         raise SourceDataError(f"{pose_path}: row {bad + 1} has frame index {idx[bad]}, expected {bad + 1}")
+    _check_duplicate_local_maps({key: p for key, p in local.items() if key[0] + key[1] - 1 <= T})
 
     where = lambda p: str(p)  # noqa: E731
     frames_arr = np.stack([read_rgb(cams[(f,)], image_size) for f in range(1, T + 1)])
@@ -203,23 +285,31 @@ def read_authors_world(world_dir: str | os.PathLike, pose_path: str | os.PathLik
                    "accum_map": "map_global of the earliest window holding the frame",
                    "pose": "body (x, y), heading yaw + pi"},
     }
+    if missing_windows:
+        meta["source"]["truncated"] = {"missing_window_starts": missing_windows, "last_frame": T,
+                                       "camera_frames": max(frames)}
+        log.warning("%s: truncated at frame %d (truncate=True): windows %s are missing", world_dir, T,
+                    missing_windows)
     return Episode(arrays, meta)
 
 
 def convert_authors_release(release_root: str | os.PathLike, out_root: str | os.PathLike,
                             splits: dict[str, list[int]], *, image_size: tuple[int, int] = (120, 160),
-                            map_size: int = 32, map_extent_m: float = 15.36) -> Path:
+                            map_size: int = 32, map_extent_m: float = 15.36, truncate: bool = False) -> Path:
     """Convert maze worlds of a release (``<release_root>/Data/world<N>``) into an esm_lit dataset root.
 
     splits: {split name: [world numbers]}; a world may be in one split only. Episodes are ``world<N>`` under
     ``<out_root>/<split>/``; finished ones with the same parameters are skipped. Every world folder and pose file
-    is checked to exist before any conversion starts.
+    is checked to exist before any conversion starts. truncate: see ``read_authors_world`` (recorded in the
+    conversion parameters only when set).
     """
-    from esm_lit.realdata.cache import ConversionJob, build_dataset
-
     root = Path(release_root)
+    if not isinstance(truncate, bool):
+        raise ValueError(f"truncate must be true or false, got {truncate!r}")
     params = {"image_size": [int(image_size[0]), int(image_size[1])], "map_size": int(map_size),
               "map_extent_m": float(map_extent_m)}
+    if truncate:
+        params["truncate"] = True
     jobs = []
     for split, worlds in splits.items():
         for n in worlds:

@@ -4,7 +4,8 @@ runs round trip: sim -> 2D3DS folders -> ``read_twod3ds_sequence`` -> episode.
 The camera is level at ``camera_height`` above the floor (world z = 0), looking along the pose heading: camera
 z (forward) = (cos th, sin th, 0), camera x (right) = (sin th, -cos th, 0), camera y (down) = (0, 0, -1); the JSON
 ``camera_rt_matrix`` is world -> camera [R|t], R's rows being those axes. ``final_camera_rotation`` holds the
-camera->world rotation as XYZ Euler angles (informative only).
+camera->world rotation as XYZ Euler angles (informative only). ``export_episode`` writes one ``esm-lit generate``
+episode into the tree of twod3ds_layout.py; the sequence file is written last: its presence marks it complete.
 """
 from __future__ import annotations
 
@@ -14,10 +15,13 @@ import os
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from esm_lit.atomic import write_text_atomic
+from esm_lit.realdata import twod3ds_layout as layout
 from esm_lit.realdata.io import write_image_atomic
-from esm_lit.realdata.twod3ds import DEPTH_MISSING, DEPTH_SCALE, modality_path
+from esm_lit.realdata.twod3ds_layout import DEPTH_MISSING, DEPTH_SCALE, modality_path
+from esm_lit.sim.render import Renderer
 
 
 def level_camera_rt(pose: np.ndarray, camera_height: float) -> np.ndarray:
@@ -44,8 +48,6 @@ def write_twod3ds_trajectory(area_dir: str | os.PathLike, name: str, rgb: np.nda
     """Write T frames (rgb uint8 (T, H, W, 3), depth metres (T, H, W), poses (T, 3)) of one level camera with
     intrinsics K (3, 3) into ``area_dir`` and the sequence file ``area_dir/sequences/<name>.txt``. Returns it."""
     area_dir = Path(area_dir)
-    from scipy.spatial.transform import Rotation
-
     stems = []
     for j in range(len(poses)):
         stem = f"camera_{camera_uuid}_{room}_frame_{j}"
@@ -69,11 +71,21 @@ def export_sim_trajectory(world, poses: np.ndarray, area_dir: str | os.PathLike,
                           camera_uuid: str = "sim0", room: str = "room_1") -> Path:
     """Render ``poses`` (T, 3) in a simulator World and write them as a 2D3DS trajectory (the ``source=twod3ds``
     output of ``esm-lit generate``). Returns the sequence file."""
-    from esm_lit.sim.render import Renderer
-
     r = Renderer(world, width=width, height=height, hfov_deg=hfov_deg, camera_height=camera_height)
     rgb, depth = r.render(np.asarray(poses, dtype=np.float64))
     f, cx, cy = r.intrinsics
     K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
     return write_twod3ds_trajectory(area_dir, name, rgb, depth, poses, K, math.radians(hfov_deg), camera_height,
                                     camera_uuid, room)
+
+
+def export_episode(out_dir: str | os.PathLike, world_folder: str, episode_id: str, index: int, split: str,
+                   rgb: np.ndarray, depth: np.ndarray, poses: np.ndarray, intrinsics: tuple[float, float, float],
+                   hfov_deg: float, camera_height: float) -> Path:
+    """``esm-lit generate layout=twod3ds``: write one episode's frames (rgb uint8 (T, H, W, 3), depth metres
+    (T, H, W), poses (T, 3)) with the renderer's ``intrinsics`` (f, cx, cy) pixels into its world's area
+    (``twod3ds_layout.area_dir``), camera ``e<index>``, room = the split. Returns the sequence file."""
+    f, cx, cy = intrinsics
+    K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+    return write_twod3ds_trajectory(layout.area_dir(out_dir, world_folder), episode_id, rgb, depth, poses, K,
+                                    math.radians(hfov_deg), camera_height, camera_uuid=f"e{index:03d}", room=split)

@@ -1,4 +1,5 @@
-"""Image and text readers that fail loudly: every problem raises ``SourceDataError`` naming the file."""
+"""Image readers and writers that fail loudly: every problem raises ``SourceDataError`` (esm_lit.source_data)
+naming the file."""
 from __future__ import annotations
 
 import os
@@ -8,10 +9,7 @@ import cv2
 import numpy as np
 
 from esm_lit.atomic import write_bytes_atomic
-
-
-class SourceDataError(ValueError):
-    """Bad or missing source data (images, pose files, frame lists, SDF); the message names the file."""
+from esm_lit.source_data import SourceDataError
 
 
 def _imread(path: Path, flags: int) -> np.ndarray:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from esm_lit.realdata.io import SourceDataError
+from esm_lit.source_data import SourceDataError, read_text_file
 
 
 def load_mat(path: str | os.PathLike) -> dict[str, np.ndarray]:
@@ -57,7 +57,7 @@ def load_pose_table(path: str | os.PathLike, variable: str | None = None) -> np.
         if not path.is_file():
             raise SourceDataError(f"{path}: missing")
         rows = []
-        for n, line in enumerate(path.read_text().splitlines(), start=1):
+        for n, line in enumerate(read_text_file(path, "record file").splitlines(), start=1):
             parts = line.split()
             if not parts:
                 continue

@@ -19,27 +19,12 @@ import numpy as np
 
 from esm_lit import geometry
 from esm_lit.episodes.format import Episode
-from esm_lit.realdata.authors import AUTHORS_HFOV_DEG, body_to_agent_pose
+from esm_lit.realdata.authors import AUTHORS_HFOV_DEG, record_poses
 from esm_lit.realdata.depth_scan import maps_from_scans
-from esm_lit.realdata.io import SourceDataError
-from esm_lit.realdata.matfiles import load_pose_table
+from esm_lit.sim.laser import Laser, LaserSpec
+from esm_lit.sim.render import Renderer
 
-
-def record_poses(record_path: str | os.PathLike, frames: tuple[int, int] | None = None) -> np.ndarray:
-    """Agent poses (T, 3) of a record file's rows (body pose -> agent pose, module docstring).
-
-    frames: (first, last) 1-based inclusive rows (default all). SourceDataError naming the file for a bad range or
-    fewer than 2 poses."""
-    record_path = Path(record_path)
-    table = load_pose_table(record_path)
-    if frames is not None:
-        lo, hi = int(frames[0]), int(frames[1])
-        if not 1 <= lo <= hi <= table.shape[0]:
-            raise SourceDataError(f"{record_path}: frames {frames} outside rows 1..{table.shape[0]}")
-        table = table[lo - 1:hi]
-    if table.shape[0] < 2:
-        raise SourceDataError(f"{record_path}: a trajectory needs at least 2 poses")
-    return body_to_agent_pose(table)
+__all__ = ["episode_from_record", "record_poses"]
 
 
 def episode_from_record(world, record_path: str | os.PathLike, *, episode_id: str, split: str,
@@ -52,9 +37,6 @@ def episode_from_record(world, record_path: str | os.PathLike, *, episode_id: st
     frames: (first, last) 1-based inclusive record rows to use (default all). Returns frames, depth, poses, deltas
     (measured = true), scan_ranges, local/accum maps, fixed windows every ``window_stride`` steps, place_label.
     """
-    from esm_lit.sim.laser import Laser, LaserSpec
-    from esm_lit.sim.render import Renderer
-
     record_path = Path(record_path)
     pose = record_poses(record_path, frames)
     rnd = Renderer(world, width=width, height=height, hfov_deg=hfov_deg, camera_height=camera_height)

@@ -4,29 +4,30 @@ from __future__ import annotations
 
 from typing import Callable
 
+from esm_lit.reproduce.context import Context, Stage
 
-def _ev(name: str, args: Callable) -> Callable:
-    def argv(c) -> list[str]:
+
+def _ev(name: str, args: Callable[[Context], list[str]]) -> Callable[[Context], list[str]]:
+    def argv(c: Context) -> list[str]:
         out = c.out / "eval" / name
         return ["evaluate", name.split("_")[0], f"out_dir={out}", f"logger={c.logger}", *args(c),
                 *c.preset.evals.get(name, [])]
     return argv
 
 
-def eval_stages() -> list:
-    from esm_lit.reproduce.pipeline import Stage
+def _fig5(data: str) -> Callable[[Context], list[str]]:
+    return lambda c: [f"root={c.data / data}", f"models.BVU={c.ckpt('train_bvu')}",
+                      f"models.BVU_per_frame={c.ckpt('pretrain_bvu')}",
+                      f"models.BiClassi={c.ckpt('pretrain_biclassi')}", "models.Chance=chance"]
 
-    def fig5(data: str) -> Callable:
-        return lambda c: [f"root={c.data / data}", f"models.BVU={c.ckpt('train_bvu')}",
-                          f"models.BVU_per_frame={c.ckpt('pretrain_bvu')}",
-                          f"models.BiClassi={c.ckpt('pretrain_biclassi')}", "models.Chance=chance"]
 
+def eval_stages() -> list[Stage]:
     return [
         Stage("eval_fig4", "eval", _ev("fig4", lambda c: [f"root={c.data / 'maze'}", f"ckpt={c.ckpt('train_bvu')}"]),
               needs=("train_bvu",)),
-        Stage("eval_fig5_mazes", "eval", _ev("fig5_mazes", fig5("maze")),
+        Stage("eval_fig5_mazes", "eval", _ev("fig5_mazes", _fig5("maze")),
               needs=("train_bvu", "pretrain_bvu", "pretrain_biclassi")),
-        Stage("eval_fig5_indoor", "eval", _ev("fig5_indoor", fig5("indoor")),
+        Stage("eval_fig5_indoor", "eval", _ev("fig5_indoor", _fig5("indoor")),
               needs=("train_bvu", "pretrain_bvu", "pretrain_biclassi", "generate_indoor")),
         Stage("eval_fig6", "eval", _ev("fig6", lambda c: [f"root={c.data / 'maze_digits'}",
                                                           f"pu_ckpt={c.ckpt('pretrain_pu')}"]),

@@ -1,11 +1,16 @@
-"""``esm-lit reproduce [preset=quick|paper] [out_dir=PATH] [logger=wandb|csv|...] [only=a,b] [force=a,b]``.
+"""``esm-lit reproduce [preset=quick|paper|smoke] [key=value ...]``: the whole paper as one resumable pipeline.
 
-The whole paper as one resumable pipeline. Each stage is a real ``esm-lit`` command run in-process (the same
-argv a user would type; the report lists them): generate the datasets -> pretrain the BVU mapper, the BiClassi
-baseline, the PU and the corrector -> train the recurrent BVU -> assemble and fine-tune ESMN -> evaluate Figures 4,
-5, 6 and Table I -> the λ and loop-closure mask sweeps (reproduce/sweeps.py) -> write ``report.md`` /
-``report.html``. A stage whose result is on disk (``stages.json``) is
-skipped on a re-run, so an interrupted reproduce resumes; ``force=NAME`` reruns one.
+Each stage is a real ``esm-lit`` command run in-process (the same argv a user would type; the report lists them):
+generate the datasets -> pretrain the BVU mapper, the BiClassi baseline, the PU and the corrector -> train the
+recurrent BVU -> assemble and fine-tune ESMN -> evaluate Figures 4, 5, 6 and Table I -> the λ and loop-closure mask
+sweeps (reproduce/sweeps.py) -> write ``report.md`` / ``report.html``. A stage whose result is on disk
+(``stages.json``) is skipped on a re-run, so an interrupted reproduce resumes; ``force=[NAME,...]`` reruns some.
+
+``preset=NAME`` picks conf/reproduce/NAME.yaml; every other key=value is a Hydra override of it, checked against
+reproduce/config.py's schema: ``out_dir=PATH`` (default runs/reproduce-<preset>), ``logger=wandb|csv|...``,
+``only=[a,b]``, ``force=[a,b]``, ``workers=N``, ``seed=N``, and any preset value
+(``sweeps.lambda_values=[0.25,0.75]``; an item holding '=' is quoted:
+``"stages.train_bvu=['trainer.max_epochs=1']"``).
 """
 from __future__ import annotations
 
@@ -15,98 +20,18 @@ import subprocess
 import sys
 import time
 import traceback
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
-from esm_lit.reproduce.presets import ReproducePreset, get_preset
+from omegaconf import OmegaConf
 
-_KEYS = ("preset", "out_dir", "logger", "only", "force", "workers", "seed")
-
-
-@dataclass
-class Stage:
-    """One pipeline stage: a name, the argv of the ``esm-lit`` command, and where its result lands."""
-
-    name: str
-    kind: str                              # generate | fit | eval | sweep
-    argv: Callable[["Context"], list[str]]  # built lazily: later stages read earlier stages' checkpoints
-    needs: tuple[str, ...] = ()
-
-
-class Context:
-    """Where things live for one reproduce run, and what the stages returned so far."""
-
-    def __init__(self, preset: ReproducePreset, out_dir: Path, logger: str, workers: int, seed: int) -> None:
-        self.preset, self.out, self.logger, self.workers, self.seed = preset, out_dir, logger, workers, seed
-        self.data = out_dir / "data"
-        self.logs = out_dir / "logs"
-        self.state_file = out_dir / "stages.json"
-        self.results: dict[str, dict[str, Any]] = {}
-        if self.state_file.is_file():
-            self.results = json.loads(self.state_file.read_text())
-
-    def save(self) -> None:
-        tmp = self.state_file.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(self.results, indent=1, sort_keys=True))
-        tmp.replace(self.state_file)
-
-    def ckpt(self, stage: str, which: str = "last_ckpt") -> str:
-        r = self.results.get(stage, {}).get("result", {})
-        path = r.get(which) or r.get("last_ckpt") or r.get("best_ckpt")
-        if not path:
-            raise RuntimeError(f"stage {stage!r} left no checkpoint (result: {r})")
-        return path
-
-    def ckpt_args(self, **stage_by_key: str) -> list[str]:
-        """``key=<checkpoint>`` for each stage that finished (optional inputs, e.g. the Table I baselines)."""
-        return [f"{k}={self.ckpt(st)}" for k, st in stage_by_key.items()
-                if self.results.get(st, {}).get("status") == "ok"]
-
-    def common(self, experiment: str) -> list[str]:
-        """Overrides every fit/test stage gets: experiment, run folder, logger, image size, seed."""
-        return [f"experiment={experiment}", "run_name=reproduce", f"paths.root_dir={self.out}",
-                f"paths.data_dir={self.data}", f"paths.log_dir={self.logs}", f"logger={self.logger}",
-                f"data.image_size={self.preset.image_size}", f"seed={self.seed}", "trainer=default"]
-
-
-def _gen(name: str) -> Callable[[Context], list[str]]:
-    return lambda c: ["generate", *c.preset.datasets[name], f"out_dir={c.data / name}", f"workers={c.workers}",
-                      f"dataset.seed={c.seed}"]
-
-
-def _fit(experiment: str, data: str, extra: Callable[[Context], list[str]] = lambda c: [],
-         stage: str | None = None) -> Callable[[Context], list[str]]:
-    key = stage or experiment
-    return lambda c: ["fit", *c.common(experiment), f"data.root={c.data / data}", *c.preset.stages.get(key, []),
-                      *extra(c), f"experiment_name={key}"]
-
-
-def stages() -> list[Stage]:
-    """The pipeline in order. Evaluation stages come from esm_lit.reproduce.evaluations, sweeps from .sweeps."""
-    from esm_lit.reproduce.evaluations import eval_stages
-    from esm_lit.reproduce.sweeps import sweep_stages
-    train = [
-        Stage("generate_maze", "generate", _gen("maze")),
-        Stage("generate_indoor", "generate", _gen("indoor")),
-        Stage("generate_maze_digits", "generate", _gen("maze_digits")),
-        Stage("generate_maze_long", "generate", _gen("maze_long")),
-        Stage("pretrain_bvu", "fit", _fit("pretrain_bvu", "maze"), needs=("generate_maze",)),
-        Stage("pretrain_biclassi", "fit", _fit("pretrain_bvu", "maze", stage="pretrain_biclassi"),
-              needs=("generate_maze",)),
-        Stage("train_bvu", "fit", _fit("train_bvu", "maze", lambda c: [
-            f"model.init_from={c.ckpt('pretrain_bvu')}"]), needs=("pretrain_bvu",)),
-        Stage("pretrain_pu", "fit", _fit("pretrain_pu", "maze_digits"), needs=("generate_maze_digits",)),
-        Stage("pretrain_corrector", "fit", _fit("pretrain_corrector", "maze_long"), needs=("generate_maze_long",)),
-        Stage("finetune_esmn", "fit", _fit("finetune_esmn", "maze_long", lambda c: [
-            f"model.bvu_ckpt={c.ckpt('train_bvu')}", f"model.pu_ckpt={c.ckpt('pretrain_pu')}",
-            f"model.corrector_ckpt={c.ckpt('pretrain_corrector')}"]),
-            needs=("train_bvu", "pretrain_pu", "pretrain_corrector")),
-        Stage("train_lstm_direct", "fit", _fit("train_lstm_direct", "maze_long", lambda c: [
-            f"model.bvu_ckpt={c.ckpt('train_bvu')}"]), needs=("train_bvu", "generate_maze_long")),
-        Stage("train_cnn3d_direct", "fit", _fit("train_cnn3d_direct", "maze_long"), needs=("generate_maze_long",)),
-    ]
-    return train + eval_stages() + sweep_stages()
+from esm_lit.cli import main as cli_main
+from esm_lit.reproduce.config import (ReproduceConfig, compose_reproduce, preset_names, reproduce_config,
+                                     split_preset)
+from esm_lit.reproduce.context import Context, Stage
+from esm_lit.reproduce.report import write_report
+from esm_lit.reproduce.stages import stages
+from esm_lit.reproduce.sweeps import summarize
 
 
 def _git_commit() -> str:
@@ -122,7 +47,6 @@ def _git_commit() -> str:
 
 
 def _run_stage(stage: Stage, ctx: Context) -> dict[str, Any]:
-    from esm_lit.cli import main as cli_main
     argv = stage.argv(ctx)
     print(f"\n=== reproduce [{ctx.preset.name}] stage {stage.name}: esm-lit {' '.join(argv)}", flush=True)
     t0 = time.perf_counter()
@@ -137,7 +61,6 @@ def _run_stage(stage: Stage, ctx: Context) -> dict[str, Any]:
     elif stage.kind == "eval":
         result = json.loads((Path(out_dir) / "result.json").read_text())
     elif stage.kind == "sweep":
-        from esm_lit.reproduce.sweeps import summarize
         result = summarize(stage.name[len("sweep_"):], ctx)
     else:
         experiment_name = next(a.split("=", 1)[1] for a in reversed(argv) if a.startswith("experiment_name="))
@@ -150,29 +73,11 @@ def _run_stage(stage: Stage, ctx: Context) -> dict[str, Any]:
     return {"argv": ["esm-lit", *argv], "seconds": round(seconds, 1), "result": result, "status": "ok"}
 
 
-def parse_args(argv: list[str]) -> dict[str, str]:
-    """key=value arguments; ValueError naming an unknown key before any work starts."""
-    out: dict[str, str] = {}
-    for a in argv:
-        if "=" not in a:
-            raise ValueError(f"esm-lit reproduce takes key=value arguments ({', '.join(_KEYS)}), got {a!r}")
-        k, v = a.split("=", 1)
-        if k not in _KEYS:
-            raise ValueError(f"unknown key {k!r}; esm-lit reproduce takes {', '.join(_KEYS)}")
-        out[k] = v
-    return out
-
-
-def run(argv: list[str]) -> tuple[Path, list[str]]:
-    """Run (or resume) the pipeline; returns (the report path, the names of failed stages)."""
-    from esm_lit.reproduce.report import write_report
-    args = parse_args(argv)
-    preset = get_preset(args.get("preset", "quick"))
-    out = Path(args.get("out_dir", f"runs/reproduce-{preset.name}")).expanduser().resolve()
-    all_stages = stages()
-    names = [s.name for s in all_stages]
-    only = [s for s in args.get("only", "").split(",") if s]
-    force = [s for s in args.get("force", "").split(",") if s]
+def _checked(settings: ReproduceConfig) -> tuple[Path, list[str], list[str]]:
+    """(the output folder, only, force); ValueError naming an unknown stage or an unwritable out_dir."""
+    out = Path(settings.out_dir or f"runs/reproduce-{settings.name}").expanduser().resolve()
+    names = [s.name for s in stages()]
+    only, force = list(settings.only), list(settings.force)
     for key, chosen in (("only", only), ("force", force)):
         bad = [s for s in chosen if s not in names]
         if bad:
@@ -184,12 +89,19 @@ def run(argv: list[str]) -> tuple[Path, list[str]]:
         probe.unlink()
     except OSError as e:
         raise ValueError(f"out_dir={out} is not writable ({e})") from None
-    ctx = Context(preset, out, args.get("logger", "wandb"), int(args.get("workers", "2")),
-                  int(args.get("seed", str(preset.seed))))
+    return out, only, force
+
+
+def run(argv: list[str]) -> tuple[Path, list[str]]:
+    """Run (or resume) the pipeline; returns (the report path, the names of failed stages)."""
+    settings = reproduce_config(argv)
+    out, only, force = _checked(settings)
+    all_stages = stages()
+    ctx = Context(settings, out, settings.logger, settings.workers, settings.seed)
     os.environ.setdefault("WANDB_MODE", "offline")
-    os.environ.setdefault("ESM_LIT_WANDB_GROUP", f"reproduce-{preset.name}/{out.name}")  # one W&B group per pipeline
+    os.environ.setdefault("ESM_LIT_WANDB_GROUP", f"reproduce-{settings.name}/{out.name}")  # one W&B group per run
     os.environ.setdefault("HYDRA_FULL_ERROR", "1")  # a failing stage raises its own error, recorded in the report
-    ctx.results.setdefault("_meta", {}).update({"preset": preset.name, "commit": _git_commit(),
+    ctx.results.setdefault("_meta", {}).update({"preset": settings.name, "commit": _git_commit(),
                                                 "seed": ctx.seed, "python": sys.version.split()[0]})
     t_start = time.perf_counter()
     for stage in all_stages:
@@ -225,10 +137,20 @@ def run(argv: list[str]) -> tuple[Path, list[str]]:
     return report, failed
 
 
+def _help(argv: list[str]) -> str:
+    preset, overrides = split_preset([a for a in argv if a not in ("-h", "--help")])
+    try:
+        text = OmegaConf.to_yaml(compose_reproduce(preset, overrides))
+    except ValueError as e:
+        text = f"(could not compose: {e})\n"
+    return (f"{__doc__.strip()}\n\nstages: {', '.join(s.name for s in stages())}\n\n"
+            f"conf/reproduce/{preset}.yaml (presets: {', '.join(preset_names())}), schema "
+            f"esm_lit.reproduce.config.ReproduceConfig; the composed config:\n\n{text}")
+
+
 def main(argv: list[str]) -> int:
     if any(a in ("-h", "--help") for a in argv):
-        print(__doc__.strip())
-        print("\nstages: " + ", ".join(s.name for s in stages()))
+        print(_help(argv))
         return 0
     try:
         _, failed = run(argv)

@@ -15,6 +15,11 @@ import re
 from pathlib import Path
 from typing import Any
 
+from esm_lit.atomic import write_text_atomic
+from esm_lit.reproduce.context import Context
+from esm_lit.reproduce.stages import stages as pipeline_stages
+from esm_lit.reproduce.sweeps import SWEEPS, out_dir
+
 #: The paper's (and the authors' released) numbers that our evaluations sit beside.
 PAPER_NUMBERS: dict[str, dict[str, Any]] = {
     "fig5_mazes": {"title": "Figure 5, mazes, t = 32 (authors' DataForPlot)",
@@ -115,9 +120,8 @@ def _summary_rows(name: str, res: dict[str, Any]) -> list[list[Any]]:
     return out
 
 
-def results_summary(ctx: Any) -> list[str]:
+def results_summary(ctx: Context) -> list[str]:
     """The "Results at a glance" section: every evaluation and sweep stage, produced or not, one row per model."""
-    from esm_lit.reproduce.pipeline import stages as pipeline_stages
     rows: list[list[Any]] = []
     for st in pipeline_stages():
         if st.kind not in ("eval", "sweep"):
@@ -141,9 +145,8 @@ def results_summary(ctx: Any) -> list[str]:
             "the authors' protocol (world 16).", "", _md_table(header, rows), ""]
 
 
-def sweeps_section(ctx: Any) -> list[str]:
+def sweeps_section(ctx: Context) -> list[str]:
     """The "Sweeps" section: each sweep's table and plot (also for a failed sweep, when it left them)."""
-    from esm_lit.reproduce.sweeps import SWEEPS, out_dir
     lines = ["## Sweeps", ""]
     for name in SWEEPS:
         v = ctx.results.get(f"sweep_{name}")
@@ -198,11 +201,10 @@ def _artifacts(run_dir: Path) -> tuple[list[Path], list[Path]]:
     return pngs, mds
 
 
-def build_markdown(ctx: Any) -> str:
-    import torch
+def build_markdown(ctx: Context) -> str:
+    import torch  # only for its version and CUDA; lazy so that `esm-lit reproduce --help` starts fast
 
     meta = ctx.results.get("_meta", {})
-    from esm_lit.reproduce.pipeline import stages as pipeline_stages
     order = [s.name for s in pipeline_stages()]
     stages = {k: ctx.results[k] for k in order if k in ctx.results}
     total = sum(float(v.get("seconds", 0.0)) for v in stages.values())
@@ -298,12 +300,10 @@ def markdown_to_html(md: str, title: str) -> str:
     return "\n".join(out)
 
 
-def write_report(ctx: Any) -> Path:
+def write_report(ctx: Context) -> Path:
     """Write report.md and report.html atomically into the reproduce folder; returns the .md path."""
     md = build_markdown(ctx)
     path = ctx.out / "report.md"
-    for p, text in ((path, md), (path.with_suffix(".html"), markdown_to_html(md, "esm_lit reproduce"))):
-        tmp = p.with_suffix(p.suffix + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(p)
+    write_text_atomic(path, md)
+    write_text_atomic(path.with_suffix(".html"), markdown_to_html(md, "esm_lit reproduce"))
     return path

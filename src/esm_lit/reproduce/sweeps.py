@@ -6,13 +6,19 @@ pretrained mapper, objective ``val/map_cor`` (paper-exact correlation of the 32-
 model.recent_window=...`` (inference-time masks, no retraining), objectives ``val/lc_ap`` (loop-closure AP) and
 ``val/global_map_cor``. Jobs run in ``<out>/logs/sweep_<name>/reproduce/<job>/`` (``result.json`` +
 ``.hydra/overrides.yaml``, as any ``-m`` run); the stage writes ``<out>/sweeps/<name>/{table.csv,table.md,<name>.png}``.
-Grid sizes and budgets: ``presets.SweepBudget``.
+Grid sizes and budgets: the preset's ``sweeps`` (``config.SweepBudget``).
 """
 from __future__ import annotations
 
 import math
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+
+from esm_lit.artifacts.files import new_figure, save_figure, write_table
+from esm_lit.reproduce.context import Context, Stage
+from esm_lit.run.sweep_table import collect_jobs
 
 #: λ search: the swept key, its objective and direction, and the other metrics the table shows
 LAMBDA_KEY = "model.lam"
@@ -30,22 +36,22 @@ SWEEPS: dict[str, tuple[tuple[str, ...], tuple[str, ...], tuple[tuple[str, str],
 }
 
 
-def sweep_dir(ctx: Any, name: str) -> Path:
+def sweep_dir(ctx: Context, name: str) -> Path:
     """Where Hydra puts the sweep's jobs (``hydra.sweep.dir`` = log_dir/experiment_name/run_name)."""
     return ctx.logs / f"sweep_{name}" / "reproduce"
 
 
-def out_dir(ctx: Any, name: str) -> Path:
+def out_dir(ctx: Context, name: str) -> Path:
     return ctx.out / "sweeps" / name
 
 
-def _grid(values: tuple) -> str:
+def _grid(values: list) -> str:
     if not values:
-        raise ValueError("a sweep grid in the preset's SweepBudget is empty")
+        raise ValueError("a sweep grid of the preset's sweeps is empty")
     return ",".join(str(v) for v in values)
 
 
-def lambda_argv(c: Any) -> list[str]:
+def lambda_argv(c: Context) -> list[str]:
     """``esm-lit fit -m`` over λ: the train_bvu stage's settings, from the pretrained mapper, at the sweep budget."""
     b = c.preset.sweeps
     metric, mode = LAMBDA_OBJECTIVE
@@ -54,7 +60,7 @@ def lambda_argv(c: Any) -> list[str]:
             f"optimized_mode={mode}", f"{LAMBDA_KEY}={_grid(b.lambda_values)}", "experiment_name=sweep_lambda"]
 
 
-def masks_argv(c: Any) -> list[str]:
+def masks_argv(c: Context) -> list[str]:
     """``esm-lit validate -m`` over radius x recent window on the fine-tuned ESMN (same settings as its fit)."""
     b = c.preset.sweeps
     metric, mode = MASK_OBJECTIVES[0]
@@ -66,8 +72,7 @@ def masks_argv(c: Any) -> list[str]:
             f"{MASK_KEYS[1]}={_grid(b.recent_windows)}", "experiment_name=sweep_masks"]
 
 
-def sweep_stages() -> list:
-    from esm_lit.reproduce.pipeline import Stage
+def sweep_stages() -> list[Stage]:
     return [
         Stage("sweep_lambda", "sweep", lambda_argv, needs=("generate_maze", "pretrain_bvu")),
         Stage("sweep_masks", "sweep", masks_argv,
@@ -90,7 +95,6 @@ def _finite(v: Any) -> bool:
 def sweep_rows(jobs_dir: Path, keys: tuple[str, ...], metrics: tuple[str, ...]) -> list[dict[str, Any]]:
     """One dict per job of a multirun folder: ``job``, each swept key (from ``.hydra/overrides.yaml``), each metric
     (NaN when the job did not log it), ``status`` (ok | nan | failed | missing) and ``error``."""
-    from esm_lit.run.sweep_table import collect_jobs
     if not jobs_dir.is_dir():
         raise FileNotFoundError(f"sweep folder {jobs_dir} does not exist")
     rows = []
@@ -123,7 +127,6 @@ def best_row(rows: list[dict[str, Any]], metric: str, mode: str) -> dict[str, An
 def write_sweep(name: str, rows: list[dict[str, Any]], keys: tuple[str, ...], metrics: tuple[str, ...],
                 objectives: tuple[tuple[str, str], ...], out: Path) -> dict[str, Any]:
     """``out/table.csv``, ``out/table.md`` and ``out/<name>.png``; returns what the report needs (JSON-able)."""
-    from esm_lit.artifacts.files import write_table
     metric, mode = objectives[0]
     best = best_row(rows, metric, mode)
     columns = ["job", *keys, *metrics, "status", "best", "error"]
@@ -140,7 +143,6 @@ def write_sweep(name: str, rows: list[dict[str, Any]], keys: tuple[str, ...], me
 def plot_lambda(rows: list[dict[str, Any]], keys: tuple[str, ...], objectives: tuple[tuple[str, str], ...],
                 path: Path) -> Path:
     """The objective against λ (one point per finished job; failed/NaN jobs left out)."""
-    from esm_lit.artifacts.files import new_figure, save_figure
     (key,), (metric, mode) = keys, objectives[0]
     pts = sorted((r[key], r[metric]) for r in rows if _finite(r[key]) and _finite(r[metric]))
     fig = new_figure(4.5, 3.2)
@@ -173,9 +175,6 @@ def grid_of(rows: list[dict[str, Any]], keys: tuple[str, str], metric: str) -> t
 def plot_masks(rows: list[dict[str, Any]], keys: tuple[str, ...], objectives: tuple[tuple[str, str], ...],
                path: Path) -> Path:
     """Two heatmaps, one per objective (loop-closure AP, global map correlation), over radius x recent window."""
-    import numpy as np
-
-    from esm_lit.artifacts.files import new_figure, save_figure
     fig = new_figure(5.0 * len(objectives), 3.8)
     for i, (metric, _) in enumerate(objectives):
         ys, xs, grid = grid_of(rows, (keys[0], keys[1]), metric)
@@ -198,7 +197,7 @@ def plot_masks(rows: list[dict[str, Any]], keys: tuple[str, ...], objectives: tu
     return save_figure(fig, path.parent, path.stem)
 
 
-def summarize(name: str, ctx: Any) -> dict[str, Any]:
+def summarize(name: str, ctx: Context) -> dict[str, Any]:
     """After the multirun: the sweep's table and plot; RuntimeError naming the jobs that failed or the metric that
     no job logged (with the metrics the jobs did log)."""
     keys, metrics, objectives = SWEEPS[name]
@@ -212,7 +211,6 @@ def summarize(name: str, ctx: Any) -> dict[str, Any]:
                            + "; ".join(f"job {r['job']}: {r['error'] or r['status']}" for r in failed)[:2000])
     for metric, _ in objectives:
         if not any(_finite(r[metric]) for r in rows):
-            from esm_lit.run.sweep_table import collect_jobs
             logged = sorted({k for j in collect_jobs(sweep_dir(ctx, name)) for k in j["result"].get("metrics", {})})
             raise RuntimeError(f"sweep {name}: no job logged the objective {metric!r} (they logged {logged})")
     return result

@@ -1,8 +1,9 @@
-"""Callbacks for exact resume: last.ckpt every N steps and every epoch, and the RNG states inside each checkpoint."""
+"""Callbacks for exact resume (last.ckpt every N steps and every epoch, the RNG states inside each checkpoint), and
+the check that the metrics a run is judged by are logged (``LoggedMetricCheck``)."""
 from __future__ import annotations
 
 import random
-from typing import Any
+from typing import Any, Iterable
 
 import lightning as L
 import numpy as np
@@ -49,3 +50,48 @@ class RNGStateCallback(Callback):
         torch.set_rng_state(state["torch"])
         if "cuda" in state and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(state["cuda"])
+
+
+class LoggedMetricCheck(Callback):
+    """Fails with a ValueError naming the config key when a metric the run is judged by (``optimized_metric``,
+    ``sweep_metrics``) is not among the names the system logs, at the earliest point that is known: a ``val/``
+    name at the end of the first validation, the sanity check included (which names a validation logs follows
+    from the system and its settings, not from the batches it saw); any other name at the end of the first
+    training epoch after a validation (where Lightning's ModelCheckpoint would refuse its monitor with a
+    traceback). Fitting only. names: (config key, metric name) pairs."""
+
+    def __init__(self, names: Iterable[tuple[str, str]]):
+        self.pending = list(names)
+        self.validated = False
+
+    def _check(self, trainer: L.Trainer, pl_module: L.LightningModule, val_only: bool) -> None:
+        from lightning.pytorch.trainer.states import TrainerFn
+        if trainer.state.fn != TrainerFn.FITTING or not self.pending:
+            return
+        logged = set(trainer.callback_metrics)
+        for key, name in self.pending:
+            if name in logged or (val_only and not name.startswith("val/")):
+                continue
+            stage = name.split("/", 1)[0] + "/" if "/" in name else ""
+            shown = sorted(k for k in logged if stage and k.startswith(stage)) or sorted(logged)
+            raise ValueError(f"{key}={name!r}: {type(pl_module).__name__} logs no such metric (it logs "
+                             f"{', '.join(shown) or 'nothing'}); choose one of those")
+        self.pending = [(k, n) for k, n in self.pending if n not in logged]
+
+    def on_validation_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        self._check(trainer, pl_module, val_only=True)
+        self.validated = self.validated or not trainer.sanity_checking
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if self.validated:
+            self._check(trainer, pl_module, val_only=False)
+
+
+def judged_metrics(cfg: Any, monitors: Iterable[str]) -> list[tuple[str, str]]:
+    """(config key, name) of the metrics a fit of ``cfg`` is judged by that ``LoggedMetricCheck`` checks: the
+    ``val/`` ones of ``optimized_metric`` and ``sweep_metrics``, and any of them a ModelCheckpoint monitors
+    (``monitors``)."""
+    watched = set(monitors)
+    named = [("optimized_metric", cfg.get("optimized_metric"))]
+    named += [(f"sweep_metrics[{i}]", n) for i, n in enumerate(cfg.get("sweep_metrics") or [])]
+    return [(k, n) for k, n in named if isinstance(n, str) and (n.startswith("val/") or n in watched)]

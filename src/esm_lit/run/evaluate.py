@@ -13,6 +13,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig, open_dict
 
+from esm_lit.atomic import atomic_open
 from esm_lit.run.fit import scalar_metrics, setup_run
 from esm_lit.run.ckpt_settings import (data_image_size_follows, explicit_model_keys, model_node_for_checkpoint,
                                        task_overrides)
@@ -20,6 +21,7 @@ from esm_lit.run.instantiate import (accepted_keys, callbacks_from, check_config
                                      model_from, target_class, trainer_from)
 from esm_lit.run.logging_utils import log_hyperparameters
 from esm_lit.run.run_dir import UNTRAINED, resolve_eval_ckpt, run_dir, write_result
+from esm_lit.run.value_checks import check_map_size
 from esm_lit.checkpoints import load_weights_only
 from esm_lit.run.wandb_runs import finish_wandb
 
@@ -45,6 +47,7 @@ def run_eval(cfg: DictConfig, stage: str) -> dict[str, Any]:
     setup_run(cfg)
     datamodule = datamodule_from(cfg)
     model = model_from(cfg)
+    check_map_size(cfg, model.hparams.get("map_size"), followed=True)  # the checkpoint's, when it has one
     if ckpt is None and cfg.get("ckpt_path") != UNTRAINED and any(p.requires_grad for p in model.parameters()):
         raise ValueError(f"ckpt_path is required for esm-lit {stage} of a trainable model "
                          f"({cfg.model._target_}): give a checkpoint file or last/best of the run folder, or "
@@ -58,7 +61,8 @@ def run_eval(cfg: DictConfig, stage: str) -> dict[str, Any]:
             preds = trainer.predict(model, datamodule=datamodule, ckpt_path=ckpt)
             path = folder / "predictions.pt"
             if trainer.is_global_zero:
-                torch.save(preds, path)
+                with atomic_open(path, "wb") as f:
+                    torch.save(preds, f)
             result.update(predictions=preds, predictions_path=str(path), metrics={})
         else:
             getattr(trainer, stage)(model, datamodule=datamodule, ckpt_path=ckpt)

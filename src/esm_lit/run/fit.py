@@ -23,6 +23,7 @@ from esm_lit.run.instantiate import (callbacks_from, check_config, datamodule_fr
                                      trainer_from)
 from esm_lit.run.logging_utils import log_hyperparameters
 from esm_lit.run.run_dir import last_checkpoint, resolve_fit_ckpt, run_dir, write_result
+from esm_lit.run.value_checks import check_map_size
 from esm_lit.checkpoints import load_weights_only
 from esm_lit.run.wandb_runs import finish_wandb
 
@@ -52,6 +53,7 @@ def run_fit(cfg: DictConfig) -> dict[str, Any]:
     setup_run(cfg)
     datamodule = datamodule_from(cfg)
     model = model_from(cfg)
+    check_map_size(cfg, model.hparams.get("map_size"), followed=True)  # also one followed from a checkpoint
     if checkpoint is not None:
         check_resume(ckpt, checkpoint, dict(model.hparams), dict(getattr(datamodule, "hparams", {}) or {}))
     callbacks = callbacks_from(cfg)

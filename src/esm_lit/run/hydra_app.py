@@ -10,18 +10,30 @@ folder, so every rank composes the same config in the same folder (also inside a
 
 Sweeps: inside a multirun, a job that raises is recorded (``result.json`` with status "failed") and returns NaN, so
 the sweep goes on; ``esm_lit.run.sweep_table`` writes the table at the end.
+
+``compose_checked(config_name, overrides)`` is the same grammar without a run folder, for the subcommands that
+need no Hydra job (``esm-lit evaluate``, ``reproduce``, ``bench``): Hydra's compose API on the conf folder, checked
+by the config's schema, every problem a ValueError of one line naming the key.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
 import traceback
 from typing import Any, Callable
 
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from hydra.errors import HydraException
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 import esm_lit.run.safe_config  # noqa: F401  (reads ESM_LIT_EXTRA_TARGETS before a config's env_set can change it)
+from esm_lit.config import conf_dir
+from esm_lit.run.config_errors import compose_error
+from esm_lit.run.safe_config import VALUE_FLAGS, check_targets
 
 #: overrides that must not reach the re-launched DDP ranks (they are replaced or would start a sweep there)
 _NOT_FOR_RANKS = ("hparams_search", "hydra.mode", "hydra/sweeper", "run_name", "ckpt_path", "resume", "task")
@@ -34,7 +46,8 @@ def _help(subcommand: str, config_name: str) -> str:
              f"Hydra app on {conf_dir() / (config_name + '.yaml')}.", "", "experiments:"]
     lines += [f"  {name}" for name in experiments()]
     lines += ["", "config groups (group=option):"]
-    lines += [f"  {g:<15} {', '.join(opts)}" for g, opts in groups.items() if g not in ("experiment", "hydra")]
+    lines += [f"  {g:<15} {', '.join(opts)}" for g, opts in groups.items() if g not in ("experiment", "hydra")
+              and g not in NOT_TRAINING_GROUPS]
     lines += ["", "main keys:",
               "  run_name=NAME        run folder logs/<experiment_name>/NAME; the same name resumes from last.ckpt",
               "  ckpt_path=last|best|PATH   resume (fit) or the checkpoint to evaluate",
@@ -63,7 +76,8 @@ def _pin_argv_for_ranks(prog: str, subcommand: str, cfg: DictConfig, ckpt: str |
     return [prog, subcommand, *keep, *pinned]
 
 
-#: errors that are the user's (a bad setting, a missing or refused file, malformed data): one line, exit 2
+#: errors that are the user's (a bad setting, a missing or refused file, malformed data): one line, exit 2 (so are
+#: Lightning's MisconfigurationException and a config value that does not resolve, see ``_job``)
 USER_ERRORS = (ValueError, FileNotFoundError, NotADirectoryError, PermissionError)
 
 
@@ -71,6 +85,8 @@ def _job(subcommand: str, task: Callable[[DictConfig], dict[str, Any]], prog: st
          cfg: DictConfig) -> float | list[float] | None:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
+
+    from lightning.fabric.utilities.exceptions import MisconfigurationException
 
     from esm_lit.run.checkpoint_io import CheckpointWriteError
     from esm_lit.run.instantiate import check_config
@@ -87,9 +103,12 @@ def _job(subcommand: str, task: Callable[[DictConfig], dict[str, Any]], prog: st
         result = task(cfg)
     except Exception as e:
         if not multirun:
-            if isinstance(e, USER_ERRORS + (CheckpointWriteError,)):
+            if isinstance(e, OmegaConfBaseException):  # a value that does not resolve (``???``, ${bad.key})
+                print(f"esm-lit {subcommand}: {compose_error(e)}", file=sys.stderr)
+                raise SystemExit(2) from None
+            if isinstance(e, USER_ERRORS + (CheckpointWriteError, MisconfigurationException)):
                 print(f"esm-lit {subcommand}: {e}", file=sys.stderr)
-                raise SystemExit(2 if isinstance(e, USER_ERRORS) else 1) from None
+                raise SystemExit(1 if isinstance(e, CheckpointWriteError) else 2) from None
             raise
         traceback.print_exc()
         write_result(run_dir(cfg), {"task": subcommand, "status": "failed", "error": f"{type(e).__name__}: {e}",
@@ -148,6 +167,9 @@ def hydra_run(subcommand: str, config_name: str, task: Callable[[DictConfig], di
         _main()
     except SystemExit as e:
         return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    except ValueError as e:  # Hydra's own refusal of the command line (``-m`` with ``--cfg``)
+        print(f"esm-lit {subcommand}: {e}", file=sys.stderr)
+        return 2
     finally:
         sys.argv = saved
     return 0
@@ -157,13 +179,11 @@ def flags_first(argv: list[str]) -> list[str]:
     """Hydra's own flags (``-m``, ``--multirun``, ``--cfg job`` ...) moved before the overrides, so
     ``esm-lit fit experiment=X -m model.lam=a,b`` works as ``esm-lit fit -m experiment=X model.lam=a,b``."""
     flags, rest, i = [], [], 0
-    takes_value = ("--cfg", "-c", "--package", "-p", "--info", "--config-path", "-cp", "--config-name", "-cn",
-                   "--config-dir", "-cd", "--experimental-rerun")
     while i < len(argv):
         a = argv[i]
         if a.startswith("-"):  # an override never starts with "-" (deletions are "~key")
             flags.append(a)
-            if a in takes_value and i + 1 < len(argv) and not argv[i + 1].startswith("-") and (
+            if a in VALUE_FLAGS and i + 1 < len(argv) and not argv[i + 1].startswith("-") and (
                     a != "--info" or "=" not in argv[i + 1]):
                 flags.append(argv[i + 1])
                 i += 1
@@ -182,3 +202,78 @@ def _unknown_experiment(argv: list[str]) -> str | None:
             if unknown:
                 return f"unknown experiment {unknown[0]!r}; choose from {experiments()}"
     return None
+
+
+# ---------------------------------------------------------------------------------------- compose without a job
+#: conf/ folders that hold the configs of other subcommands, not option groups of train.yaml / eval.yaml
+NOT_TRAINING_GROUPS: tuple[str, ...] = ("evaluate", "reproduce")
+
+
+def schema_node(schema: type) -> DictConfig:
+    """``OmegaConf.structured(schema)`` with every ``Dict[...]`` field open to new keys (``models.BVU=...``,
+    ``evals.fig6=[...]``): Hydra's struct mode would otherwise ask for ``+models.BVU=...``. Nested dataclasses
+    stay closed, so a misspelt key is still refused."""
+    node = OmegaConf.structured(schema)
+
+    def open_dicts(n: DictConfig) -> None:
+        for key in n:
+            child = n._get_node(key)
+            if isinstance(child, DictConfig):
+                if OmegaConf.get_type(n, key) is dict:
+                    OmegaConf.set_struct(child, False)
+                else:
+                    open_dicts(child)
+    open_dicts(node)
+    return node
+
+
+def compose_checked(config_name: str, overrides: list[str], config_dir: str | os.PathLike | None = None) -> DictConfig:
+    """``config_name`` composed with Hydra ``overrides`` and checked by its schema (and by
+    ``safe_config.check_targets``); ValueError of one line naming the bad key, value or flag. ``config_dir``: the
+    conf folder (default) or one of its subfolders: conf/evaluate and conf/reproduce are composed from their own
+    folder, so ``logger=csv`` there is a key of theirs and not train.yaml's ``logger`` group."""
+    flags = [a for a in overrides if a.startswith("-")]
+    if flags:
+        raise ValueError(f"{flags[0]}: not an option here; settings are key=value (--help shows them)")
+    bare = [a for a in overrides if "=" not in a and not a.startswith("~")]
+    if bare:
+        raise ValueError(f"{bare[0]!r}: expected key=value")
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(config_dir or conf_dir()), version_base="1.3"):
+            cfg = compose(config_name=config_name, overrides=list(overrides))
+    except (HydraException, OmegaConfBaseException) as e:
+        raise ValueError(compose_error(e)) from None
+    finally:
+        GlobalHydra.instance().clear()
+    check_targets(cfg)
+    return cfg
+
+
+def _unknown_keys(node: DictConfig, path: str = "") -> list[str]:
+    """Keys of ``node`` (and of its nested dataclass nodes) that its dataclass does not declare (``+key=...``)."""
+    schema = OmegaConf.get_type(node)
+    if not dataclasses.is_dataclass(schema):
+        return []
+    fields = {f.name for f in dataclasses.fields(schema)}
+    out = [f"{path}{k}" for k in node if k not in fields]
+    for k in node:
+        child = node._get_node(k)
+        if k in fields and isinstance(child, DictConfig):
+            out += _unknown_keys(child, f"{path}{k}.")
+    return out
+
+
+def settings_of(cfg: DictConfig) -> Any:
+    """The schema's dataclass instance of a composed config (``OmegaConf.to_object``); ValueError naming a
+    required key left unset (``???``) or a key the schema does not have (added with ``+key=...``)."""
+    unknown = _unknown_keys(cfg)
+    if unknown:
+        raise ValueError(f"unknown key {unknown[0]!r}")
+    missing = sorted(OmegaConf.missing_keys(cfg))
+    if missing:
+        raise ValueError(f"missing required key {missing[0]!r}")
+    try:
+        return OmegaConf.to_object(cfg)
+    except OmegaConfBaseException as e:
+        raise ValueError(compose_error(e)) from None

@@ -10,17 +10,22 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
+from hydra.errors import InstantiationException
 from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf
 
+from esm_lit.run.value_checks import check_values
 from esm_lit.run.wandb_runs import wandb_identity
 
 
 def check_config(cfg: DictConfig) -> None:
     """Refuse, before anything is built, a config that could run code (``_target_`` outside the allowlist anywhere
-    in the tree, call keys where they do not belong) or a run name that could leave the log folder."""
+    in the tree, call keys where they do not belong), a run name that could leave the log folder, or a bad value
+    (``value_checks``: a required key unset, a batch size, learning rate or trainer setting out of range or of the
+    wrong type, a map size the data does not have)."""
     from esm_lit.run.safe_config import check_targets
     check_targets(cfg)
+    check_values(cfg)
 
 
 def target_class(node: DictConfig, key: str) -> type:
@@ -47,9 +52,21 @@ def check_kwargs(node: DictConfig, key: str) -> type:
     return cls
 
 
+def build(node: DictConfig, **kwargs: Any) -> Any:
+    """``hydra.utils.instantiate(node, **kwargs)``, raising what the constructor raised (a ValueError naming a key
+    stays a ValueError, one line on the command line) instead of Hydra's InstantiationException around it."""
+    try:
+        return instantiate(node, **kwargs)
+    except InstantiationException as e:
+        cause = e.__cause__
+        if isinstance(cause, Exception):
+            raise cause.with_traceback(cause.__traceback__) from None
+        raise
+
+
 def checked_instantiate(node: DictConfig, key: str) -> Any:
     check_kwargs(node, key)
-    return instantiate(node, _convert_="all")
+    return build(node, _convert_="all")
 
 
 def datamodule_from(cfg: DictConfig) -> L.LightningDataModule:
@@ -92,9 +109,10 @@ def trainer_from(cfg: DictConfig, callbacks: list, loggers: list) -> L.Trainer:
     """The Trainer of ``cfg.trainer``, writing checkpoints atomically and loading them weights-only
     (``esm_lit.run.checkpoint_io``). Without loggers (``logger=none``) a LearningRateMonitor, which only writes to
     loggers and refuses to run without one, is left out; with a resumable CSV logger, the callback that keeps its
-    rows exact across a resume is added."""
-    from lightning.pytorch.callbacks import LearningRateMonitor
+    rows exact across a resume is added; so is ``LoggedMetricCheck`` on the metrics a fit is judged by."""
+    from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 
+    from esm_lit.run.callbacks import LoggedMetricCheck, judged_metrics
     from esm_lit.run.checkpoint_io import AtomicCheckpointIO
     from esm_lit.run.csv_logger import CSVRowsCallback, ResumableCSVLogger
 
@@ -103,8 +121,11 @@ def trainer_from(cfg: DictConfig, callbacks: list, loggers: list) -> L.Trainer:
         callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
     if any(isinstance(lg, ResumableCSVLogger) for lg in loggers):
         callbacks = [*callbacks, CSVRowsCallback()]
+    judged = judged_metrics(cfg, [c.monitor for c in callbacks if isinstance(c, ModelCheckpoint) and c.monitor])
+    if judged:
+        callbacks = [*callbacks, LoggedMetricCheck(judged)]
     plugins = list(cfg.trainer.get("plugins") or [])
     if plugins:
         raise ValueError("trainer.plugins: esm_lit sets the checkpoint plugin itself; other plugins are not supported")
-    return instantiate(cfg.trainer, callbacks=callbacks, logger=loggers if loggers else False,
-                       plugins=[AtomicCheckpointIO()], _convert_="all")
+    return build(cfg.trainer, callbacks=callbacks, logger=loggers if loggers else False,
+                 plugins=[AtomicCheckpointIO()], _convert_="all")

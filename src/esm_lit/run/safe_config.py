@@ -36,6 +36,8 @@ from typing import Any, Collection, Iterable
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from esm_lit.run.config_errors import compose_error
+
 #: packages whose own classes may be targets
 ALLOWED_PREFIXES: tuple[str, ...] = ("esm_lit.", "data_modules.")
 
@@ -327,22 +329,62 @@ def check_argv(argv: list[str]) -> None:
             raise ConfigSecurityError(f"{flag}: not accepted by esm-lit ({hint})")
 
 
+#: Hydra flags followed by a value (``--cfg job``); the value is not an override
+VALUE_FLAGS: tuple[str, ...] = ("--cfg", "-c", "--package", "-p", "--info", "--config-path", "-cp", "--config-name",
+                                "-cn", "--config-dir", "-cd", "--experimental-rerun")
+
+
+def overrides_of(argv: list[str]) -> list[str]:
+    """The overrides of ``argv``: every argument but Hydra's flags and their values (``--cfg job``)."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a.startswith("-"):
+            if a in VALUE_FLAGS and i + 1 < len(argv) and not argv[i + 1].startswith("-") and (
+                    a != "--info" or "=" not in argv[i + 1]):
+                i += 1
+        else:
+            out.append(a)
+        i += 1
+    return out
+
+
+def is_multirun(argv: list[str]) -> bool:
+    """Whether ``argv`` asks for a sweep: ``-m``/``--multirun``, ``hydra.mode=MULTIRUN`` or an ``hparams_search``
+    (whose config sets that mode)."""
+    return any(a in ("-m", "--multirun") or a.lstrip("+~").startswith(("hydra.mode=", "hparams_search="))
+               for a in argv)
+
+
 def precheck(config_name: str, argv: list[str]) -> None:
-    """Compose ``config_name`` with ``argv``'s overrides (sweep overrides left out: each job's config is checked
-    by :func:`check_targets` inside the job) and run check_argv, check_hydra and check_targets, before
-    ``hydra.main`` instantiates anything. A config that does not compose is left for Hydra to report."""
+    """Compose ``config_name`` with ``argv``'s overrides and run check_argv, check_hydra and check_targets, before
+    ``hydra.main`` instantiates anything. Without a sweep (:func:`is_multirun`), an override that does not parse or
+    a config that does not compose (a misspelt key, a wrong type, ``key=a,b``) is a ValueError of one line naming
+    the key (``config_errors.compose_error``). In a sweep, the sweep overrides are left out (each job's config is
+    checked by :func:`check_targets` inside the job) and a config that does not compose is left for Hydra to
+    report."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     from esm_lit.config import conf_dir, register_schemas
     check_argv(argv)
-    overrides = [a for a in argv if not a.startswith("-")]
+    multirun = is_multirun(argv)
+    overrides = overrides_of(argv)
+    parser = OverridesParser.create()
     try:
-        parsed = OverridesParser.create().parse_overrides(overrides)
+        parsed = parser.parse_overrides(overrides)
     except Exception:
-        return  # Hydra reports the syntax error
-    overrides = [o.input_line for o in parsed if not o.is_sweep_override()]
+        if multirun:
+            return  # Hydra reports the syntax error
+        for o in overrides:  # name the override that does not parse
+            try:
+                parser.parse_overrides([o])
+            except Exception as e:
+                first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
+                raise ValueError(f"{o!r} does not parse as key=value: {first}") from None
+        raise
+    overrides = [o.input_line for o in parsed if not (multirun and o.is_sweep_override())]
     register_schemas()
     try:
         from esm_lit.config.resolvers import register_resolvers
@@ -357,8 +399,10 @@ def precheck(config_name: str, argv: list[str]) -> None:
         with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
             try:
                 cfg = compose(config_name=config_name, overrides=overrides, return_hydra_config=True)
-            except Exception:
-                return
+            except Exception as e:
+                if multirun:
+                    return
+                raise ValueError(compose_error(e)) from None
             check_hydra(cfg.hydra)
             check_targets(cfg)
     finally:

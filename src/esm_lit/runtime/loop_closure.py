@@ -24,10 +24,8 @@ import torch
 
 from esm_lit.metrics.loop_closure_scores import admissible_pairs
 from esm_lit.runtime.sequence_matching import SequenceSpec, offset_frames, progress_increment
-
-#: the authors' gates (authors_code.md 5.3): sqrt(10) m and 80 frames
-AUTHORS_RADIUS_M: float = float(np.sqrt(10.0))
-AUTHORS_RECENT_WINDOW: int = 80
+# the authors' gates (authors_code.md 5.3) and Figure 6's label radius are settings (esm_lit.settings.loop_closure)
+from esm_lit.settings.loop_closure import AUTHORS_RADIUS_M, AUTHORS_RECENT_WINDOW, LABEL_RADIUS_M
 
 Similarity = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -233,10 +231,6 @@ class LoopClosureDetector:
         if match >= 0 and score >= self.alpha:
             return LoopClosureMatch(step=t, match=match, score=score)
         return None
-
-
-#: the label radius of the Figure-6 protocol: a recalled step is a true loop closure within 1 m (true poses)
-LABEL_RADIUS_M: float = 1.0
 
 
 def match_labels(pose: np.ndarray, recalled: np.ndarray, radius_m: float = LABEL_RADIUS_M) -> np.ndarray:

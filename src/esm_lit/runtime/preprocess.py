@@ -2,7 +2,7 @@
 
 The DataModules' rule (cv2.INTER_AREA when the stored size differs, then x / 127.5 - 1), for the code paths that
 receive raw frames one at a time: the streaming API and the loop-closure describers. It is kept here rather than
-imported from ``data_modules`` so that inference never imports Lightning; tests/systems/test_preprocess.py checks
+imported from ``data_modules`` so that inference never imports Lightning; tests/runtime/test_preprocess.py checks
 that both give identical tensors.
 """
 from __future__ import annotations

@@ -13,7 +13,7 @@ metres, the views change while turning). For offsets ``j = 0 .. length - 1`` the
     seq_sim[a, b] = mean_j sim[a_j, b_j]
 
 Only frames up to the query step are used: the online ``LoopClosureDetector(sequence=...)`` and the offline
-``sequence_similarity`` give the same scores (tests/systems/test_sequence_matching.py). ``length = 1`` is the
+``sequence_similarity`` give the same scores (tests/runtime/test_sequence_matching.py). ``length = 1`` is the
 paper's single-view comparison.
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ _TOL_M = 1e-9  # rounding slack of cumulative sums: equal steps align exactly
 class SequenceSpec:
     """length: views per sequence (1, the default, = the single view of the paper); step_m: progress between two
     views, metres; turn_m: metres of progress per radian turned. ``evaluate fig6`` uses 20 views 0.15 m apart at
-    1 m per radian, chosen on the maze5 validation episodes (docs/results.md, Figure 6c)."""
+    1 m per radian, chosen on the maze5 validation episodes (docs/notes/2026-12-sequence-matching.md)."""
 
     length: int = 1
     step_m: float = 0.15

@@ -248,9 +248,3 @@ class Planner:
             visited.append(pose[:2].copy())
             t += 1
         return t, pose
-
-
-def plan_trajectory(world: World, n_steps: int, rng: np.random.Generator,
-                    spec: TrajectorySpec | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """One-shot ``Planner(world, spec).plan(n_steps, rng)``: (poses (T, 3), delta (T, 3))."""
-    return Planner(world, spec).plan(n_steps, rng)

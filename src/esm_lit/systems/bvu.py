@@ -21,10 +21,10 @@ Metrics (epoch level, reduced across DDP ranks by torchmetrics / ``sync_dist``):
 * ``{stage}/cell_mse_raw``, ``/cell_corr_raw``: un-normalised MSE and Pearson r over all cells of the final-step
   maps of the stage's batches (of the per-frame maps for the per-frame system).
 
-Default merge: "gated" (merge.GatedMerge, a confidence-weighted running average). On the quick maze data, at the
-same budget, it was the only merge to beat BiClassi on MSE, Cor and MI of Fig. 5 (docs/results.md); the paper's
-"tanh" (lambda = 0.5) forgets cells that left the view and stays available as ``merge="tanh"``. The per-frame and
-recurrent systems must use the same merge (gated mappers carry a confidence channel).
+Default merge: "gated" (merge.GatedMerge, a confidence-weighted running average), chosen in
+docs/notes/2026-12-merge-comparison.md; the paper's "tanh" (lambda = 0.5) forgets cells that left the view and stays
+available as ``merge="tanh"``. The per-frame and recurrent systems must use the same merge (gated mappers carry a
+confidence channel).
 """
 from __future__ import annotations
 
@@ -33,11 +33,14 @@ import torch
 import torch.nn.functional as F
 from torchmetrics import MeanSquaredError, MetricCollection, PearsonCorrCoef
 
+from esm_lit.checkpoints import bvu_settings, load_prefixed, read_checkpoint, resolve_settings
 from esm_lit.metrics import MapCorrelation, MapMSE, MapMutualInformation
-from esm_lit.models.merge import DEFAULT_LAM, MERGES, GatedMerge, merge_uses_lam
 from esm_lit.models.bvu_factory import build_bvu
+from esm_lit.models.merge import DEFAULT_LAM, MERGES, GatedMerge, merge_uses_lam
 from esm_lit.optim import adam_with_schedule, check_choice, chunk_slices, manual_step
-from esm_lit.checkpoints import bvu_settings, load_prefixed, resolve_settings
+from esm_lit.settings import (RECURRENT_ARCH_KEYS, BVUPerFrameSettings, BVURecurrentSettings, BVUSettings,
+                              OptimSettings)
+from esm_lit.settings._base import keyword_defaults, takes
 
 #: mappers that come with their own fixed merge (``build_bvu``): ``merge`` and ``lam`` are not used
 FIXED_MERGE_MAPPERS = ("biclassi", "chance")
@@ -110,15 +113,12 @@ def resolve_merge_settings(mapper: str, merge: str, lam: float | None,
 class _BVUSystemBase(L.LightningModule):
     """Shared construction (the BVU from plain settings), metrics per stage and the optimizer."""
 
-    def __init__(self, mapper: str, merge: str, lam: float | None, image_size: int, map_size: int,
-                 map_extent: float, state_upsample: int, mapper_kwargs: dict | None, merge_kwargs: dict | None,
-                 lr: float, betas: tuple[float, float], schedule: str, lr_step_size: int, lr_gamma: float):
+    def __init__(self, bvu: BVUSettings, optim: OptimSettings):
         super().__init__()
-        build_lam, kw = resolve_merge_settings(mapper, merge, lam, merge_kwargs)
-        self.bvu = build_bvu(mapper, merge, image_size, map_size, map_extent, state_upsample, build_lam,
-                             mapper_kwargs, kw)
-        check_choice(schedule, ("none", "step"), "schedule")
-        self._lam = build_lam if mapper not in FIXED_MERGE_MAPPERS and merge_uses_lam(merge) else None
+        build_lam, kw = resolve_merge_settings(bvu.mapper, bvu.merge, bvu.lam, bvu.merge_kwargs)
+        self.bvu = build_bvu(bvu.replace(lam=build_lam, merge_kwargs=kw))
+        check_choice(optim.schedule, ("none", "step"), "schedule")
+        self._lam = build_lam if bvu.mapper not in FIXED_MERGE_MAPPERS and merge_uses_lam(bvu.merge) else None
         for stage in ("train", "val", "test"):
             setattr(self, f"{stage}_metrics", _raw_metrics().clone(prefix=f"{stage}/"))
         for stage in ("val", "test"):
@@ -154,21 +154,19 @@ class _BVUSystemBase(L.LightningModule):
         return adam_with_schedule(params, h.lr, h.betas, h.schedule, h.lr_step_size, h.lr_gamma)
 
 
+@takes(BVUPerFrameSettings)
 class BVUPerFrameSystem(_BVUSystemBase):
-    """Per-frame pretraining of the BVU mapper (batches of any T; every step is an independent sample)."""
+    """Per-frame pretraining of the BVU mapper (batches of any T; every step is an independent sample). Takes the
+    keys of ``settings.BVUPerFrameSettings`` (the BVU's and the optimiser's)."""
 
-    def __init__(self, mapper: str = "small", merge: str = "gated", lam: float | None = None,
-                 image_size: int = 64, map_size: int = 32, map_extent: float = 7.68, state_upsample: int = 1,
-                 mapper_kwargs: dict | None = None, merge_kwargs: dict | None = None, lr: float = 2e-3,
-                 betas: tuple[float, float] = (0.5, 0.999), schedule: str = "none", lr_step_size: int = 15000,
-                 lr_gamma: float = 0.1):
-        super().__init__(mapper, merge, lam, image_size, map_size, map_extent, state_upsample, mapper_kwargs,
-                         merge_kwargs, lr, betas, schedule, lr_step_size, lr_gamma)
-        self.save_hyperparameters()
+    def __init__(self, **settings):
+        s = BVUPerFrameSettings.from_dict(settings)
+        _BVUSystemBase.__init__(self, s.part("bvu"), s.part("optim"))  # not super(): settings._base.takes
+        self.save_hyperparameters(s.asdict())
         self._record_lam()
-        if mapper == "chance":
+        if s.mapper == "chance":
             raise ValueError("mapper='chance' has nothing to train")
-        self.binary = mapper == "biclassi"
+        self.binary = s.mapper == "biclassi"
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         """frames (B,3,S,S) in [-1, 1] -> per-frame free-space belief (B,N,N) in [0, 1]."""
@@ -212,8 +210,11 @@ class BVUPerFrameSystem(_BVUSystemBase):
         return self(batch["frames"].flatten(0, 1)).unflatten(0, (B, T))
 
 
+@takes(BVURecurrentSettings, unset=RECURRENT_ARCH_KEYS)
 class BVURecurrentSystem(_BVUSystemBase):
-    """Recurrent BVU training over windows with truncated BPTT (manual optimization).
+    """Recurrent BVU training over windows with truncated BPTT (manual optimization). Takes the keys of
+    ``settings.BVURecurrentSettings``; the architecture keys (``RECURRENT_ARCH_KEYS``) default to None: from
+    ``init_from``.
 
     tbptt_k: chunk length in steps (None/0: the whole window in one chunk); grad_clip: max gradient norm (0: off);
     teacher_forcing: use the GT accumulated map of step t-1 as m_{t-1}; init_from: a checkpoint (e.g. of
@@ -221,38 +222,35 @@ class BVURecurrentSystem(_BVUSystemBase):
     with strict key checks.
     """
 
-    #: built-in architecture, for the settings left null without an ``init_from`` checkpoint
-    ARCH_DEFAULTS = {"mapper": "paper", "merge": "gated", "map_size": 32, "map_extent": 7.68, "state_upsample": 1,
-                     "mapper_kwargs": None, "merge_kwargs": None}
+    #: built-in architecture, for the settings left null without an ``init_from`` checkpoint (the definition's
+    #: defaults: the paper mapper, the gated merge, 32 cells)
+    ARCH_DEFAULTS = {k: BVURecurrentSettings.defaults()[k] for k in RECURRENT_ARCH_KEYS}
 
-    def __init__(self, mapper: str | None = None, merge: str | None = None, lam: float | None = None,
-                 image_size: int = 64, map_size: int | None = None, map_extent: float | None = None,
-                 state_upsample: int | None = None, mapper_kwargs: dict | None = None,
-                 merge_kwargs: dict | None = None, lr: float = 2e-3,
-                 betas: tuple[float, float] = (0.5, 0.999), schedule: str = "none", lr_step_size: int = 15000,
-                 lr_gamma: float = 0.1, tbptt_k: int | None = 8, grad_clip: float = 1.0,
-                 teacher_forcing: bool = False, init_from: str | None = None, init_prefix: str = "bvu.mapper.",
-                 bvu_init_target: str = "mapper"):
-        arch = self._architecture(locals(), init_from)
-        super().__init__(arch["mapper"], arch["merge"], lam, image_size, arch["map_size"], arch["map_extent"],
-                         arch["state_upsample"], arch["mapper_kwargs"], arch["merge_kwargs"], lr, betas, schedule,
-                         lr_step_size, lr_gamma)
-        self.save_hyperparameters()
-        self.hparams.update(arch)  # the checkpoint records the architecture built, not the nulls
+    def __init__(self, **settings):
+        BVURecurrentSettings.check_keys(settings)
+        given = {**keyword_defaults(BVURecurrentSettings, RECURRENT_ARCH_KEYS), **settings}
+        init_from = given["init_from"]
+        ckpt = read_checkpoint(init_from) if init_from else None  # read once: its settings, then its weights
+        # the checkpoint records the architecture built, not the nulls
+        s = BVURecurrentSettings.from_dict({**given, **self._architecture(given, init_from, ckpt)})
+        _BVUSystemBase.__init__(self, s.part("bvu"), s.part("optim"))  # not super(): settings._base.takes
+        self.save_hyperparameters(s.asdict())
         self._record_lam()
         self.automatic_optimization = False
-        check_choice(bvu_init_target, ("mapper", "bvu"), "bvu_init_target")
+        check_choice(s.bvu_init_target, ("mapper", "bvu"), "bvu_init_target")
         if init_from:
-            load_prefixed(self.bvu.mapper if bvu_init_target == "mapper" else self.bvu, init_from, init_prefix)
+            load_prefixed(self.bvu.mapper if s.bvu_init_target == "mapper" else self.bvu, init_from, s.init_prefix,
+                          ckpt=ckpt)
 
     @classmethod
-    def _architecture(cls, given: dict, init_from: str | None) -> dict:
+    def _architecture(cls, given: dict, init_from: str | None, ckpt: dict | None = None) -> dict:
         """Mapper, merge and map settings: those given (not None), else ``init_from``'s (the checkpoint this run
-        starts from, e.g. a pretrained BVU), else ``ARCH_DEFAULTS``. A given value that disagrees with the
-        checkpoint, or an ``image_size`` other than the checkpoint's, is a ValueError naming the key."""
+        starts from, e.g. a pretrained BVU; ``ckpt``: its contents when already read), else ``ARCH_DEFAULTS``. A
+        given value that disagrees with the checkpoint, or an ``image_size`` other than the checkpoint's, is a
+        ValueError naming the key."""
         sources = []
         if init_from:
-            found = bvu_settings(init_from)
+            found = bvu_settings(init_from, ckpt)
             if found.get("image_size") not in (None, given["image_size"]):
                 raise ValueError(f"model.image_size={given['image_size']} but {init_from} was trained with "
                                  f"image_size={found['image_size']} (set data.image_size={found['image_size']})")

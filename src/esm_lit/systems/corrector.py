@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 
 import lightning as L
-import numpy as np
 import torch
 import torch.nn.functional as F
 from torchmetrics import MeanMetric
@@ -33,6 +32,8 @@ from esm_lit.metrics.loop_closure_scores import admissible_pairs
 from esm_lit.models.corrector import MapCorrector
 from esm_lit.models.grid_memory import EgocentricMemory
 from esm_lit.optim import adam_with_schedule, check_choice
+from esm_lit.settings import CorrectorSystemSettings
+from esm_lit.settings._base import takes
 from esm_lit.systems.bvu import paper_map_metrics
 
 
@@ -77,21 +78,20 @@ def rotate_scale(maps: torch.Tensor, angle: float, scale: float) -> torch.Tensor
     return F.grid_sample(x, grid, mode="bilinear", padding_mode="zeros", align_corners=False).reshape(shape)
 
 
+@takes(CorrectorSystemSettings)
 class CorrectorSystem(L.LightningModule):
-    """MapCorrector regression on synthetic loop closures of long episodes (see the module docstring)."""
+    """MapCorrector regression on synthetic loop closures of long episodes (see the module docstring). Takes the
+    keys of ``settings.CorrectorSystemSettings`` (the MapCorrector's width/depth, the sample making, the
+    optimiser)."""
 
-    def __init__(self, width: int = 16, depth: int = 3, map_size: int = 32, map_extent: float = 7.68,
-                 global_size: int = 64, history: int = 4, history_every: int = 16, noise: float = 0.15,
-                 samples_per_episode: int = 4, radius_m: float = float(np.sqrt(10.0)), recent_window: int = 80,
-                 rotate: bool = True, scale_range: tuple[float, float] = (0.9, 1.1), seed: int = 0,
-                 lr: float = 1e-3, betas: tuple[float, float] = (0.5, 0.999), schedule: str = "none",
-                 lr_step_size: int = 15000, lr_gamma: float = 0.1):
-        super().__init__()
-        self.save_hyperparameters()
-        check_choice(schedule, ("none", "step"), "schedule")
-        if (global_size - map_size) % 2:
-            raise ValueError(f"global_size={global_size} and map_size={map_size} must have the same parity")
-        self.corrector = MapCorrector(width=width, depth=depth)
+    def __init__(self, **settings):
+        L.LightningModule.__init__(self)  # not super(): settings._base.takes
+        s = CorrectorSystemSettings.from_dict(settings)
+        self.save_hyperparameters(s.asdict())
+        check_choice(s.schedule, ("none", "step"), "schedule")
+        if (s.global_size - s.map_size) % 2:
+            raise ValueError(f"global_size={s.global_size} and map_size={s.map_size} must have the same parity")
+        self.corrector = MapCorrector(width=s.width, depth=s.depth)
         for stage in ("train", "val", "test"):
             setattr(self, f"{stage}_uncorrected", MeanMetric())
         for stage in ("val", "test"):

@@ -1,12 +1,12 @@
 """ESMNSystem: the composite Egocentric Spatial Memory Network (HDU + BVU + PU + GU + correction) over long episodes.
 
-Holds the BVU, Place Unit and corrector nn.Modules (never nested LightningModules) built from plain settings
-(``core.ESMN_DEFAULTS``), optionally loaded from their pretraining checkpoints by state-dict prefix with
+Holds the BVU, Place Unit and corrector nn.Modules (never nested LightningModules) built from its settings
+(``settings.ESMNSettings``, the keys it takes), optionally loaded from their pretraining checkpoints by state-dict prefix with
 strict key checks, each part frozen or not. The step loop is ``core.ESMNCore`` (shared with ``ESMNStream``).
 
 Settings follow the checkpoints: an architecture key (``FOLLOW_KEYS``) left at None (or an empty kwargs dict)
 takes the value the part checkpoint was trained with (``checkpoints.bvu_settings`` / ``pu_settings`` /
-``corrector_settings``), or ``ESMN_DEFAULTS`` without one; an explicit value that disagrees with a checkpoint
+``corrector_settings``), or the definition's default without one; an explicit value that disagrees with a checkpoint
 raises ValueError naming the key. ``lam`` (a setting of the merge, not a weight) is the BVU checkpoint's when
 None and may be set to another value (the merge then uses it, not the checkpoint's buffer). The resolved values
 are what ``hparams`` (and so an ESMN checkpoint) records.
@@ -41,96 +41,83 @@ import torch
 import torch.nn.functional as F
 from torchmetrics import MeanMetric, SumMetric
 
+from esm_lit.checkpoints import (bvu_settings, corrector_settings, load_prefixed, pu_settings, read_checkpoint,
+                                 resolve_settings)
 from esm_lit.metrics import LoopClosurePR, MapCorrelation, MapMSE, MapMutualInformation
+from esm_lit.models.merge import DEFAULT_LAM
 from esm_lit.optim import adam_with_schedule, check_choice, chunk_slices, manual_step
-from esm_lit.checkpoints import (bvu_settings, corrector_settings, load_prefixed, pu_settings,
-                                         resolve_settings)
 from esm_lit.runtime.core import ESMNCore
-from esm_lit.runtime.parts import ESMN_DEFAULTS, build_core, build_parts
-from esm_lit.runtime.loop_closure import LABEL_RADIUS_M, match_labels
+from esm_lit.runtime.loop_closure import match_labels
+from esm_lit.runtime.parts import build_core, build_parts
 from esm_lit.runtime.targets import seen_windows, seen_world_map, world_windows
+from esm_lit.settings import ESMN_FOLLOW_KEYS, RUNTIME_KEYS, ESMNSettings
+from esm_lit.settings._base import keyword_defaults, takes
 
 PARTS = ("bvu", "place_net", "corrector")
 #: settings that follow the part checkpoints when left at None (an architecture the weights were trained with)
-FOLLOW_KEYS = ("mapper", "merge", "image_size", "map_size", "map_extent", "state_upsample", "mapper_kwargs",
-               "merge_kwargs", "place_net", "pu_dim", "pu_kwargs", "distance", "corrector", "corrector_kwargs")
+FOLLOW_KEYS = ESMN_FOLLOW_KEYS
+#: the keys an ESMNSystem leaves unset (None) by default: the FOLLOW_KEYS and ``lam`` (from the BVU checkpoint)
+UNSET_KEYS = (*FOLLOW_KEYS, "lam")
 #: the paper-exact map metrics of the final global map: log name -> (class, compute() key)
 MAP_METRICS = {"global_map_mse": (MapMSE, "mse"), "global_map_cor": (MapCorrelation, "cor"),
                "global_map_mi": (MapMutualInformation, "mi")}
 
 
-def resolve_part_settings(given: dict, bvu_ckpt=None, pu_ckpt=None, corrector_ckpt=None) -> dict:
+def resolve_part_settings(given: dict, bvu_ckpt=None, pu_ckpt=None, corrector_ckpt=None,
+                          files: dict | None = None) -> dict:
     """``FOLLOW_KEYS`` and ``lam`` for an ESMN: ``given`` values (None or {} = unset) checked against, or filled
-    from, the part checkpoints (``checkpoints.resolve_settings``), else ``ESMN_DEFAULTS``."""
+    from, the part checkpoints (``checkpoints.resolve_settings``), else the definition's defaults
+    (``settings.ESMNSettings``); ``lam``: the given one, else the BVU checkpoint's (as saved, None included), else
+    the merge's default ``DEFAULT_LAM``. ``files``: path -> the checkpoint's contents when already read
+    (``checkpoints.read_checkpoint``), so each file is read once."""
     sources = []
-    lam = ESMN_DEFAULTS["lam"]
+    lam = DEFAULT_LAM
+    files = files or {}
     if bvu_ckpt:
-        b = bvu_settings(bvu_ckpt)
+        b = bvu_settings(bvu_ckpt, files.get(bvu_ckpt))
         lam = b.pop("lam", lam)  # as saved, None included (a merge's own default)
         sources.append((str(bvu_ckpt), b))
     if pu_ckpt:
-        sources.append((str(pu_ckpt), pu_settings(pu_ckpt)))
+        sources.append((str(pu_ckpt), pu_settings(pu_ckpt, files.get(pu_ckpt))))
     if corrector_ckpt:
-        sources.append((str(corrector_ckpt), corrector_settings(corrector_ckpt)))
+        sources.append((str(corrector_ckpt), corrector_settings(corrector_ckpt, files.get(corrector_ckpt))))
     unset = {k: (None if isinstance(given.get(k), dict) and not given[k] else given.get(k)) for k in FOLLOW_KEYS}
-    out = resolve_settings(unset, sources, {k: ESMN_DEFAULTS[k] for k in FOLLOW_KEYS})
+    defaults = ESMNSettings.defaults()
+    out = resolve_settings(unset, sources, {k: defaults[k] for k in FOLLOW_KEYS})
     out["lam"] = given["lam"] if given.get("lam") is not None else lam
     return out
 
 
+@takes(ESMNSettings, unset=UNSET_KEYS)
 class ESMNSystem(L.LightningModule):
-    """The composite ESMN. Settings of the parts: see ``core.ESMN_DEFAULTS`` (same keyword names).
-
-    bvu_ckpt / pu_ckpt / corrector_ckpt: pretraining checkpoints, loaded with ``bvu_prefix`` ("bvu." of a BVU
-    system), ``pu_prefix`` ("net." of a PlaceUnitSystem), ``corrector_prefix`` ("corrector." of a CorrectorSystem);
-    correct_size: the memory window (cells) the corrector sees (None = all of it); correct_gap: minimum steps between
-    two corrections; state_from_memory: the BVU reads its previous state from the GU memory (paper) or keeps its
-    own; freeze_*: keep that part's weights (and BatchNorm statistics) fixed; egomotion: "measured" (HDU with noise)
-    or "true"; sequence_length / sequence_step_m / sequence_turn_m: loop-closure queries compare sequences of views
-    aligned by measured progress (``sequence_matching.SequenceSpec``; length 1, the default, is the paper's single
-    view); write_window: side (cells) of the central window of the local map the GU writes into the memory each
-    step (eq. 5's mask R; None = the whole local map, the paper's w = h = N); label_radius_m: a recalled step
-    within this many metres (true poses) is a correct loop closure for ``stage/lc_ap``.
-    The ``FOLLOW_KEYS`` and ``lam`` default to None: from the part checkpoints (module docstring).
-    """
+    """The composite ESMN. Takes the keys of ``settings.ESMNSettings`` (its groups: the BVU, place unit, memory,
+    loop closure, correction, optimiser and the composite's own: part checkpoints and their prefixes, freezing,
+    egomotion, TBPTT); the ``FOLLOW_KEYS`` and ``lam`` default to None: from the part checkpoints (module
+    docstring). The resolved settings are the hyperparameters (plain types)."""
 
     #: settings an evaluation may change without retraining (``esm-lit validate|test ckpt_path=... model.radius_m=2``
-    #: is honoured, not refused as a clash with the checkpoint): the loop-closure masks and sequence matching, the
-    #: memory's write window and size, the correction schedule, the egomotion source and the evaluation labels
-    EVAL_SETTINGS = frozenset({"memory_size", "loop_closure", "radius_m", "recent_window", "alpha", "sequence_length",
-                               "sequence_step_m", "sequence_turn_m", "history", "history_every", "correct_size",
-                               "correct_gap", "egomotion", "write_window", "label_radius_m"})
+    #: is honoured, not refused as a clash with the checkpoint): the definition's ``at_eval`` keys (the loop-closure
+    #: masks and sequence matching, the memory's write window and size, the correction schedule, the egomotion
+    #: source and the evaluation labels)
+    EVAL_SETTINGS = ESMNSettings.eval_keys()
 
-    def __init__(self, mapper: str | None = None, merge: str | None = None, lam: float | None = None,
-                 image_size: int | None = None, map_size: int | None = None, map_extent: float | None = None,
-                 state_upsample: int | None = None, mapper_kwargs: dict | None = None, merge_kwargs: dict | None = None,
-                 place_net: str | None = None, pu_dim: int | None = None, pu_kwargs: dict | None = None,
-                 distance: str | None = None,
-                 memory: str = "world", memory_size: int = 500, store_embeddings: bool = True,
-                 loop_closure: bool = True, radius_m: float = float(np.sqrt(10.0)), recent_window: int = 80,
-                 alpha: float = 0.9, sequence_length: int = 1, sequence_step_m: float = 0.15,
-                 sequence_turn_m: float = 1.0, corrector: str | None = None, corrector_kwargs: dict | None = None,
-                 history: int = 4, history_every: int = 16, correct_size: int | None = 64, correct_gap: int = 80,
-                 state_from_memory: bool = True, bvu_ckpt: str | None = None, bvu_prefix: str = "bvu.", pu_ckpt: str | None = None,
-                 pu_prefix: str = "net.", corrector_ckpt: str | None = None, corrector_prefix: str = "corrector.",
-                 freeze_bvu: bool = False, freeze_pu: bool = True, freeze_corrector: bool = True,
-                 egomotion: str = "measured", lr: float = 2e-3, betas: tuple[float, float] = (0.5, 0.999),
-                 schedule: str = "none", lr_step_size: int = 15000, lr_gamma: float = 0.1, tbptt_k: int = 32,
-                 grad_clip: float = 1.0, write_window: int | None = None, label_radius_m: float = LABEL_RADIUS_M):
-        super().__init__()
-        self.save_hyperparameters()
-        self.hparams.update(resolve_part_settings(dict(self.hparams), bvu_ckpt, pu_ckpt, corrector_ckpt))
-        if not label_radius_m > 0:
-            raise ValueError(f"label_radius_m={label_radius_m} must be > 0 metres")
-        self.automatic_optimization = False
+    def __init__(self, **settings):
+        L.LightningModule.__init__(self)  # not super(): settings._base.takes
+        ESMNSettings.check_keys(settings)
+        h = {**keyword_defaults(ESMNSettings, UNSET_KEYS), **settings}
+        files = {p: read_checkpoint(p) for p in (h["bvu_ckpt"], h["pu_ckpt"], h["corrector_ckpt"]) if p}
+        h.update(resolve_part_settings(h, h["bvu_ckpt"], h["pu_ckpt"], h["corrector_ckpt"], files))
         # `model.egomotion=true` on the command line arrives as a YAML boolean (a str field then holds "True")
-        self.hparams.egomotion = check_choice(str(egomotion).lower(), ("measured", "true"), "egomotion")
-        check_choice(schedule, ("none", "step"), "schedule")
-        settings = self.settings()
-        parts = build_parts(settings)
+        h["egomotion"] = check_choice(str(h["egomotion"]).lower(), ("measured", "true"), "egomotion")
+        check_choice(h["schedule"], ("none", "step"), "schedule")
+        resolved = ESMNSettings.from_dict(h)
+        self.save_hyperparameters(resolved.asdict())
+        self.automatic_optimization = False
+        parts = build_parts(resolved)
         self.bvu, self.place_net, self.corrector = parts["bvu"], parts["place_net"], parts["corrector"]
-        for part, ckpt, prefix in (("bvu", bvu_ckpt, bvu_prefix), ("place_net", pu_ckpt, pu_prefix),
-                                   ("corrector", corrector_ckpt, corrector_prefix)):
+        for part, ckpt, prefix in (("bvu", resolved.bvu_ckpt, resolved.bvu_prefix),
+                                   ("place_net", resolved.pu_ckpt, resolved.pu_prefix),
+                                   ("corrector", resolved.corrector_ckpt, resolved.corrector_prefix)):
             if ckpt:
                 module = getattr(self, part)
                 if module is None:
@@ -138,12 +125,12 @@ class ESMNSystem(L.LightningModule):
                                      f"(set place_net / corrector)")
                 # a fixed merge's buffers (e.g. TanhMerge's lambda) are settings: they keep this ESMN's lam
                 keep = tuple(f"merge.{n}" for n, _ in module.merge.named_buffers()) if part == "bvu" else ()
-                load_prefixed(module, ckpt, prefix, keep=keep)
-        self._frozen = [p for p, f in (("bvu", freeze_bvu), ("place_net", freeze_pu),
-                                       ("corrector", freeze_corrector)) if f and getattr(self, p) is not None]
+                load_prefixed(module, ckpt, prefix, keep=keep, ckpt=files[ckpt])
+        self._frozen = [p for p, f in (("bvu", resolved.freeze_bvu), ("place_net", resolved.freeze_pu),
+                                       ("corrector", resolved.freeze_corrector)) if f and getattr(self, p) is not None]
         for p in self._frozen:
             getattr(self, p).requires_grad_(False)
-        self.core: ESMNCore = build_core(parts, settings)
+        self.core: ESMNCore = build_core(parts, resolved)
         self.train_loss = MeanMetric()
         for stage in ("val", "test"):
             for name, (cls, _) in MAP_METRICS.items():
@@ -155,8 +142,9 @@ class ESMNSystem(L.LightningModule):
             setattr(self, f"{stage}_loss", MeanMetric())
 
     def settings(self) -> dict:
-        """The part settings (keys of ESMN_DEFAULTS) from the hyperparameters."""
-        return {k: self.hparams[k] for k in ESMN_DEFAULTS}
+        """The runtime settings (``settings.RUNTIME_KEYS``: what ``runtime.parts`` builds from) of the
+        hyperparameters."""
+        return {k: self.hparams[k] for k in RUNTIME_KEYS}
 
     def train(self, mode: bool = True):
         """Frozen parts stay in eval mode (their BatchNorm statistics do not move)."""

@@ -22,9 +22,12 @@ import lightning as L
 import torch
 import torch.nn.functional as F
 
+from esm_lit.checkpoints import bvu_settings, load_prefixed, read_checkpoint, resolve_settings
+from esm_lit.models import build_mapper
 from esm_lit.models.baselines_global import CNN3DDirect, LSTMDirect
 from esm_lit.optim import adam_with_schedule, chunk_slices, manual_step
 from esm_lit.runtime.targets import world_windows
+from esm_lit.settings import BVUSettings
 
 
 def capacity_steps(n_frames: int, frame_every: int) -> int:
@@ -71,14 +74,15 @@ class LSTMDirectSystem(_GlobalTargets):
     """LSTM Direct: frames -> egocentric global map at every step (see the module docstring).
 
     mapper / image_size / map_size / mapper_kwargs: the BVU mapper whose 2D-CNN encoder is reused
-    (``_build.build_bvu`` names); None (or {}) takes the value ``bvu_ckpt`` was trained with (``BVU_DEFAULTS``
-    without one), an explicit value that disagrees with it raises ValueError naming the key; bvu_ckpt: a BVU
+    (``settings.BVUSettings`` names); None (or {}) takes the value ``bvu_ckpt`` was trained with (``BVU_DEFAULTS``,
+    the definition's, without one), an explicit value that disagrees with it raises ValueError naming the key
+    (the checkpoint is read once); bvu_ckpt: a BVU
     system checkpoint to initialise the encoder from (``bvu.mapper.encoder.`` entries); hidden: LSTM width;
     out_size: G cells; global_extent: metres spanned.
     """
 
-    #: the encoder settings and their built-in defaults
-    BVU_DEFAULTS = {"mapper": "small", "image_size": 64, "map_size": 32, "mapper_kwargs": None}
+    #: the encoder settings and their built-in defaults (``settings.BVUSettings``')
+    BVU_DEFAULTS = {k: BVUSettings.defaults()[k] for k in ("mapper", "image_size", "map_size", "mapper_kwargs")}
 
     def __init__(self, mapper: str | None = None, image_size: int | None = None, map_size: int | None = None,
                  mapper_kwargs: dict | None = None, bvu_ckpt: str | None = None, hidden: int = 256,
@@ -88,12 +92,10 @@ class LSTMDirectSystem(_GlobalTargets):
         super().__init__()
         self.save_hyperparameters()
         self.automatic_optimization = False
-        from esm_lit.models import build_mapper
-        from esm_lit.checkpoints import bvu_settings, load_prefixed, resolve_settings
-
         given = {k: (None if isinstance(v, dict) and not v else v) for k, v in
                  dict(mapper=mapper, image_size=image_size, map_size=map_size, mapper_kwargs=mapper_kwargs).items()}
-        sources = [(str(bvu_ckpt), bvu_settings(bvu_ckpt))] if bvu_ckpt else []
+        ckpt = read_checkpoint(bvu_ckpt) if bvu_ckpt else None
+        sources = [(str(bvu_ckpt), bvu_settings(bvu_ckpt, ckpt))] if bvu_ckpt else []
         self.hparams.update(resolve_settings(given, sources, self.BVU_DEFAULTS))
         mapper, image_size, map_size, mapper_kwargs = (self.hparams[k] for k in self.BVU_DEFAULTS)
 
@@ -102,7 +104,7 @@ class LSTMDirectSystem(_GlobalTargets):
                              f"(paper | authors | small)")
         m = build_mapper(mapper, image_size=image_size, map_size=map_size, **(mapper_kwargs or {}))
         if bvu_ckpt:
-            load_prefixed(m.encoder, bvu_ckpt, "bvu.mapper.encoder.")
+            load_prefixed(m.encoder, bvu_ckpt, "bvu.mapper.encoder.", ckpt=ckpt)
         self.net = LSTMDirect(m.encoder, hidden=hidden, out_size=out_size, feature_dim=m.feature_dim)
 
     def forward(self, frames: torch.Tensor, state=None):

@@ -20,6 +20,8 @@ from torchmetrics import MeanMetric
 
 from esm_lit.models import build_place_net, pair_distance, triplet_loss
 from esm_lit.optim import adam_with_schedule, check_choice
+from esm_lit.settings import PlaceUnitSystemSettings
+from esm_lit.settings._base import takes
 
 
 def hardest_negative(anchor: torch.Tensor, negatives: torch.Tensor, distance: str) -> torch.Tensor:
@@ -32,20 +34,21 @@ def hardest_negative(anchor: torch.Tensor, negatives: torch.Tensor, distance: st
     return negatives[torch.arange(B, device=negatives.device), dist.argmin(1)]
 
 
+@takes(PlaceUnitSystemSettings)
 class PlaceUnitSystem(L.LightningModule):
-    """Triplet training of a place net ("paper", "authors", "small") producing ``dim``-D embeddings."""
+    """Triplet training of a place net ("paper", "authors", "small") producing ``dim``-D embeddings. Takes the
+    keys of ``settings.PlaceUnitSystemSettings`` (the place unit's, the optimiser's, ``figures``)."""
 
-    def __init__(self, place_net: str = "small", image_size: int = 64, dim: int = 128, distance: str = "mse",
-                 net_kwargs: dict | None = None, lr: float = 2e-3, betas: tuple[float, float] = (0.5, 0.999),
-                 schedule: str = "none", lr_step_size: int = 15000, lr_gamma: float = 0.1, figures: bool = True):
-        super().__init__()
-        self.save_hyperparameters()
-        check_choice(distance, ("mse", "l1"), "distance")
-        check_choice(schedule, ("none", "step"), "schedule")
+    def __init__(self, **settings):
+        L.LightningModule.__init__(self)  # not super(): settings._base.takes
+        s = PlaceUnitSystemSettings.from_dict(settings)
+        self.save_hyperparameters(s.asdict())
+        check_choice(s.distance, ("mse", "l1"), "distance")
+        check_choice(s.schedule, ("none", "step"), "schedule")
         try:
-            self.net = build_place_net(place_net, image_size=image_size, dim=dim, **(net_kwargs or {}))
+            self.net = build_place_net(s.place_net, image_size=s.image_size, dim=s.dim, **(s.net_kwargs or {}))
         except ValueError as e:
-            raise ValueError(f"place_net={place_net!r}: {e}") from None
+            raise ValueError(f"place_net={s.place_net!r}: {e}") from None
         self.train_acc, self.val_acc, self.test_acc = MeanMetric(), MeanMetric(), MeanMetric()
         self._val_d: list[tuple[torch.Tensor, torch.Tensor]] = []  # (d_pos, d_neg) of this validation epoch
         self._val_examples: dict[str, torch.Tensor] | None = None

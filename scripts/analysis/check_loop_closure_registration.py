@@ -1,6 +1,6 @@
 """How good are the Place Unit's loop closures and the view registration on one long episode?
 
-    python scripts/check_loop_closure_registration.py ROOT BVU_CKPT PU_CKPT [--split test] [--episode 0]
+    python scripts/analysis/check_loop_closure_registration.py ROOT BVU_CKPT PU_CKPT [--split test] [--episode 0]
         [--alpha 0.9] [--gt-views]
 
 Runs HDU + BVU + GU + PU (no correction) over the episode with the measured egomotion and prints:
@@ -21,8 +21,8 @@ from data_modules.long_episodes import LongEpisodeDataModule
 from esm_lit.evaluation.fig6 import place_unit
 from esm_lit.geometry import relative, wrap_angle
 from esm_lit.models.view_registration import ViewRegistration
-from esm_lit.models.bvu_factory import bvu_from_checkpoint
-from esm_lit.runtime.core import build_core
+from esm_lit.checkpoints import bvu_and_settings_from_checkpoint
+from esm_lit.runtime.parts import build_core
 
 
 def _err(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -37,8 +37,7 @@ def main() -> None:
     ap.add_argument("--alpha", type=float, default=0.9), ap.add_argument("--gt-views", action="store_true")
     a = ap.parse_args()
     torch.set_num_threads(1)
-    bvu, pu = bvu_from_checkpoint(a.bvu_ckpt), place_unit(a.pu_ckpt)
-    h = torch.load(a.bvu_ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
+    (bvu, h), pu = bvu_and_settings_from_checkpoint(a.bvu_ckpt), place_unit(a.pu_ckpt)
     dm = LongEpisodeDataModule(root=a.root, split=a.split, image_size=int(h["image_size"]))
     dm.setup("test")
     b = list(dm.test_dataloader())[a.episode]

@@ -1,6 +1,6 @@
 """Sweep the Figure-6 BoW baseline's settings on validation episodes, with the Figure-6 protocol.
 
-    python scripts/tune_fig6_bow.py EVAL_ROOT TRAIN_ROOT GRID_JSON [--split val]
+    python scripts/analysis/tune_fig6_bow.py EVAL_ROOT TRAIN_ROOT GRID_JSON [--split val]
 
 GRID_JSON is a list of ``{"sift": {SiftOptions keys}, "k": [...], "weighting": [...], "pyramid": [...],
 "power": [...]}`` (lists default to fig6's defaults). For every ``sift`` entry the SIFT features of the ``split``

@@ -1,6 +1,6 @@
-"""Loop-closure variants that were tried and not kept, scored with the Figure-6 protocol (docs/results.md, Figure 6c).
+"""Loop-closure variants that were tried and not kept, scored with the Figure-6 protocol (docs/notes/).
 
-    python scripts/fig6_variants.py MODE ROOT SPLIT PU_CKPT [--train-root R] [--vocab PATH]
+    python scripts/analysis/fig6_variants.py MODE ROOT SPLIT PU_CKPT [--train-root R] [--vocab PATH]
 
 MODE:
 * ``index``: sequences aligned by frame index (SeqSLAM's constant speed, no egomotion), 20 and 48 frames;

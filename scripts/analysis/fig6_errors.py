@@ -1,6 +1,6 @@
 """Where the Place Unit's loop closures go wrong, with the Figure-6 protocol (single views or sequences).
 
-    python scripts/fig6_errors.py ROOT PU_CKPT [--split test] [--sequence-length 20] [--step-m 0.15] [--turn-m 1.0]
+    python scripts/analysis/fig6_errors.py ROOT PU_CKPT [--split test] [--sequence-length 20] [--step-m 0.15] [--turn-m 1.0]
 
 Scores every gated frame of the ``split`` digit episodes of ROOT as ``evaluation.fig6.run`` does (gate on the
 measured positions, sqrt(10) m, recent window 80, "match" labels within 1 m; ``--sequence-length 1``: single views),

@@ -1,21 +1,16 @@
 """Typed schema of ``esm-lit generate`` (conf/generate.yaml + conf/dataset/*.yaml), stored in Hydra's ConfigStore.
 
 ``register_generate_schema()`` stores ``generate_schema`` (GenerateConfig); conf/generate.yaml lists it first in
-its defaults, so a misspelt key (``dataset.stpes=10``) or a wrong type fails with the key's name. ``check_config``
+its defaults, so a misspelt key (``dataset.stpes=10``) or a wrong type fails with the key's name. ``checks.py``
 then validates values (sizes, fields of view, egomotion limits, output folder) before any work starts.
 """
 from __future__ import annotations
 
-import math
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, List, Optional
+from typing import List, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
-
-from esm_lit import geometry as geo
 
 
 @dataclass
@@ -101,6 +96,10 @@ class DatasetConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
 
 
+#: Output layouts of ``esm-lit generate``.
+LAYOUTS = ("esm", "twod3ds")
+
+
 @dataclass
 class GenerateConfig:
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
@@ -115,114 +114,3 @@ class GenerateConfig:
 
 def register_generate_schema() -> None:
     ConfigStore.instance().store(name="generate_schema", node=GenerateConfig)
-
-
-def map_geometry(maps: Any) -> tuple[int, float]:
-    """(size, extent_m) of the local maps from ``maps.preset`` / ``maps.size`` / ``maps.extent_m``."""
-    size, extent = (None, None)
-    if maps.preset is not None:
-        try:
-            size, extent = geo.local_map_preset(maps.preset)
-        except ValueError as e:
-            raise ValueError(f"dataset.maps.preset: {e}") from None
-    size = maps.size if maps.size is not None else size
-    extent = maps.extent_m if maps.extent_m is not None else extent
-    if size is None or extent is None:
-        raise ValueError("dataset.maps: give a preset or both size and extent_m")
-    return int(size), float(extent)
-
-
-#: Output layouts of ``esm-lit generate``.
-LAYOUTS = ("esm", "twod3ds")
-#: Trajectory keys that are not TrajectorySpec (planner) fields.
-_NOT_PLANNER = ("random_start", "record")
-
-
-def planner_kwargs(tr: Any) -> dict[str, Any]:
-    """The TrajectorySpec keyword arguments of a ``dataset.trajectory`` node (or dict)."""
-    return {k: tr[k] for k in tr if k not in _NOT_PLANNER}
-
-
-def record_poses(path: str):
-    """(T, 3) agent poses of the ``dataset.trajectory.record`` file; ValueError naming the key for a bad file."""
-    from esm_lit.realdata.record_episode import record_poses as read
-    try:
-        return read(str(path))
-    except ValueError as e:                  # SourceDataError names the file
-        raise ValueError(f"dataset.trajectory.record: {e}") from None
-
-
-def _check_record(d: Any) -> None:
-    n = record_poses(d.trajectory.record).shape[0]
-    for names, n_ep, steps in ((d.worlds, d.episodes_per_world, d.steps),
-                               (d.loop_closure_worlds, d.loop_closure_episodes, d.loop_closure_steps)):
-        if len(names) and n_ep * steps > n:
-            raise ValueError(f"dataset.trajectory.record: {d.trajectory.record} has {n} poses, fewer than "
-                             f"{n_ep} episodes x {steps} steps")
-
-
-def _need(ok: bool, key: str, value: Any, what: str) -> None:
-    if not ok:
-        raise ValueError(f"{key} must be {what}, got {value!r}")
-
-
-def check_config(cfg: Any) -> None:
-    """Validate values of a composed GenerateConfig; ValueError naming the key. Creates and probes ``out_dir``."""
-    from omegaconf import OmegaConf
-    if OmegaConf.is_config(cfg) and OmegaConf.is_missing(cfg, "out_dir"):
-        raise ValueError("out_dir is required: esm-lit generate out_dir=PATH [dataset=NAME ...]")
-    d = cfg.dataset
-    _need(len(d.worlds) + len(d.loop_closure_worlds) > 0, "dataset.worlds", list(d.worlds), "a non-empty list")
-    for key in ("episodes_per_world", "loop_closure_episodes", "steps", "loop_closure_steps"):
-        v = getattr(d, key)
-        _need(v >= 1, f"dataset.{key}", v, "a positive integer")
-    s = d.sensor
-    _need(len(s.image_size) == 2 and min(s.image_size) >= 8, "dataset.sensor.image_size", list(s.image_size),
-          "[H, W] with both >= 8 pixels")
-    _need(math.isfinite(s.hfov_deg) and 10 <= s.hfov_deg <= 170, "dataset.sensor.hfov_deg", s.hfov_deg,
-          "in [10, 170] degrees")
-    _need(s.camera_height > 0, "dataset.sensor.camera_height", s.camera_height, "> 0 metres")
-    la = d.laser
-    if la.fov_deg is not None:
-        _need(0 < la.fov_deg <= 360, "dataset.laser.fov_deg", la.fov_deg, "in (0, 360] degrees (or null)")
-    _need(la.n_rays >= 2, "dataset.laser.n_rays", la.n_rays, "an integer >= 2")
-    _need(la.max_range > 0, "dataset.laser.max_range", la.max_range, "> 0 metres")
-    _need(la.height >= 0, "dataset.laser.height", la.height, ">= 0 metres")
-    m = d.maps
-    size, extent = map_geometry(m)
-    _need(size >= 1, "dataset.maps.size", size, "a positive integer")
-    _need(extent > 0, "dataset.maps.extent_m", extent, "> 0 metres")
-    for key in ("supersample", "accum_window", "global_supersample"):
-        _need(getattr(m, key) >= 1, f"dataset.maps.{key}", getattr(m, key), "a positive integer")
-    _need(m.window_stride >= 0, "dataset.maps.window_stride", m.window_stride, ">= 0")
-    _need(m.global_cell_m > 0, "dataset.maps.global_cell_m", m.global_cell_m, "> 0 metres")
-    _need(m.global_margin_m >= 0, "dataset.maps.global_margin_m", m.global_margin_m, ">= 0 metres")
-    _need(all(int(t) >= 1 for t in m.global_steps), "dataset.maps.global_steps", list(m.global_steps),
-          "a list of steps >= 1")
-    _need(m.global_every >= 0, "dataset.maps.global_every", m.global_every, ">= 0 steps")
-    from esm_lit.sim.noise import NoiseSpec
-    from esm_lit.sim.trajectory import TrajectorySpec, check_trajectory
-    tr = d.trajectory
-    for key, lim in (("max_turn_deg", math.degrees(geo.MAX_TURN_RAD)), ("max_step_m", geo.MAX_STEP_M)):
-        v = getattr(tr, key)
-        _need(0 < v <= lim + 1e-9, f"dataset.trajectory.{key}", v, f"in (0, {lim:g}] (the paper's egomotion limit)")
-    try:
-        check_trajectory(TrajectorySpec(**planner_kwargs(tr)),
-                         key="dataset.trajectory")
-        NoiseSpec(**{k: getattr(d.noise, k) for k in d.noise})
-    except ValueError as e:
-        msg = str(e)
-        raise ValueError(msg if msg.startswith("dataset.") else f"dataset.{msg}") from None
-    _need(cfg.workers >= 1, "workers", cfg.workers, "a positive integer")
-    _need(cfg.batch_size >= 1, "batch_size", cfg.batch_size, "a positive integer")
-    _need(cfg.layout in LAYOUTS, "layout", cfg.layout, f"one of {list(LAYOUTS)}")
-    if tr.record is not None:
-        _check_record(d)
-    out = Path(str(cfg.out_dir))
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write-probe-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as e:
-        raise ValueError(f"out_dir {str(out)!r} is not writable ({e.strerror or e})") from None

@@ -1,0 +1,49 @@
+"""esm-lit bench's command line: key=value settings (conf/bench.yaml), the sections it runs, its JSON file."""
+from __future__ import annotations
+
+import json
+import sys
+
+import pytest
+
+import esm_lit.bench as bench
+from esm_lit.cli import main
+
+
+@pytest.fixture
+def fake_section(tmp_path, monkeypatch):
+    """A section ``fake`` whose one figure says whether it was asked to be quick."""
+    (tmp_path / "fake_bench_section.py").write_text(
+        "def run(settings):\n    return {'quick': float(settings.quick), 'label': 'ok'}\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setitem(bench.SECTIONS, "fake", "fake_bench_section")
+    yield "fake"
+    sys.modules.pop("fake_bench_section", None)
+
+
+def test_sections_json_and_quick_are_key_value_settings(fake_section, tmp_path, capsys):
+    out = tmp_path / "o" / "figures.json"
+    assert main(["bench", f"sections=[{fake_section}]", f"json={out}", "quick=true"]) == 0
+    assert capsys.readouterr().out.splitlines() == ["fake.quick: 1", "fake.label: ok"]
+    assert json.loads(out.read_text()) == {"fake.label": "ok", "fake.quick": 1.0}
+    assert main(["bench", f"sections=[{fake_section}]"]) == 0
+    assert "fake.quick: 0" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["sections=[sim,nope]"], "sections: unknown section(s) ['nope']"),
+    (["section=[sim]"], "unknown key 'section'"),
+    (["quick=maybe"], "quick: Value 'maybe' is not a valid bool"),
+    (["sim"], "'sim': settings are key=value: sections=[sim,train] json=PATH quick=true"),
+    (["--json", "x.json"], "'--json': settings are key=value"),
+])
+def test_a_bad_setting_is_refused_by_name_in_one_line(argv, message, capsys):
+    assert main(["bench", *argv]) == 2
+    err = capsys.readouterr().err
+    assert f"esm-lit bench: {message}" in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_help_lists_the_sections_and_the_config(capsys):
+    assert main(["bench", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert f"sections: {', '.join(bench.SECTIONS)}" in out and "quick: false" in out
