@@ -47,7 +47,7 @@ BVU_ARCH_KEYS: tuple[str, ...] = BVUSettings.follow_keys()
 class BVURecurrentTraining(Settings):
     """What only the recurrent BVU system has: truncated BPTT, teacher forcing, the checkpoint it starts from."""
 
-    tbptt_k: Optional[int] = setting(8)              # truncated-BPTT chunk, steps (None/0 = the whole window)
+    tbptt_k: Optional[int] = setting(8)              # truncated-BPTT chunk, steps (None = the whole window; >= 1)
     grad_clip: float = setting(1.0)                  # max gradient norm (0: off)
     teacher_forcing: bool = setting(False)           # the authors' m20: GT accumulated map as the previous state
     init_from: Optional[str] = setting(None)         # a checkpoint (e.g. a per-frame BVU's) to start from

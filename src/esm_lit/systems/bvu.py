@@ -216,10 +216,10 @@ class BVURecurrentSystem(_BVUSystemBase):
     ``settings.BVURecurrentSettings``; the architecture keys (``RECURRENT_ARCH_KEYS``) default to None: from
     ``init_from``.
 
-    tbptt_k: chunk length in steps (None/0: the whole window in one chunk); grad_clip: max gradient norm (0: off);
-    teacher_forcing: use the GT accumulated map of step t-1 as m_{t-1}; init_from: a checkpoint (e.g. of
-    ``BVUPerFrameSystem``) whose ``init_prefix`` entries are loaded into ``bvu_init_target`` ("mapper" or "bvu")
-    with strict key checks.
+    tbptt_k: chunk length in steps (None: the whole window in one chunk; 0 is refused by the config check);
+    grad_clip: max gradient norm (0: off); teacher_forcing: use the GT accumulated map of step t-1 as m_{t-1};
+    init_from: a checkpoint (e.g. of ``BVUPerFrameSystem``) whose ``init_prefix`` entries are loaded into
+    ``bvu_init_target`` ("mapper" or "bvu") with strict key checks.
     """
 
     #: built-in architecture, for the settings left null without an ``init_from`` checkpoint (the definition's
