@@ -189,10 +189,10 @@ def check_loader_settings(batch_size: Any, num_workers: Any) -> None:
             raise ValueError(f"data.{key}={value!r}: must be an integer >= {low}")
 
 
-def _fitting(datamodule: Any) -> bool:
-    """Whether the datamodule's trainer is fitting (``trainer.fit``)."""
+def _validating(datamodule: Any) -> bool:
+    """Whether the datamodule's trainer runs ``trainer.validate`` (not fit, not outside a trainer)."""
     trainer = getattr(datamodule, "trainer", None)
-    return trainer is not None and getattr(trainer.state.fn, "value", None) == "fit"
+    return trainer is not None and getattr(trainer.state.fn, "value", None) == "validate"
 
 
 class EpisodeDataModuleBase:
@@ -200,7 +200,8 @@ class EpisodeDataModuleBase:
 
     Subclasses set ``self.root``, ``self.batch_size``, ``self.num_workers``, ``self.seed``, ``self.splits``
     ({stage: split name or None}) and implement ``make_dataset(split, train: bool) -> Dataset``. A stage whose split
-    is None has no loader (an EpisodeError when asked for one), except validation while fitting: no validation.
+    is None has no loader (an EpisodeError when asked for one), except validation outside ``trainer.validate``
+    (fitting, or a loader asked for directly): no validation, ``[]``.
     """
 
     _datasets: dict[str, Dataset]
@@ -238,8 +239,9 @@ class EpisodeDataModuleBase:
         return self._loader("train")
 
     def val_dataloader(self) -> DataLoader | list:
-        """The val split's loader; none (``[]``: Lightning skips validation) when fitting with ``val_split=null``."""
-        if self.splits.get("val") is None and _fitting(self):
+        """The val split's loader; none (``[]``: Lightning skips validation) with ``val_split=null``, except in
+        ``trainer.validate`` (``esm-lit validate``), where a missing val split is an EpisodeError."""
+        if self.splits.get("val") is None and not _validating(self):
             return []
         return self._loader("val")
 

@@ -6,7 +6,7 @@ Figures, measured in the same run on the same frames and egomotion:
 * ``steps_per_s_world``: the same with the world-frame memory (heads move, only the written window is touched);
 * ``speedup`` = world / egocentric (target >= 100; world target >= 300 steps/s);
 * ``rss_mb_10k_steps``: resident memory (MB) of a fresh process after a 10,000-step world-memory episode
-  (``--quick``: 2,000 steps, reported as ``rss_mb_2000_steps``), the loop-closure store filling up; with
+  (``quick=true``: 2,000 steps, reported as ``rss_mb_2000_steps``), the loop-closure store filling up; with
   ``rss_mb_at_start`` (the same process before the first step).
 
 One torch thread (batch-1 streaming; also keeps the figures stable on a shared machine).

@@ -27,7 +27,7 @@ from esm_lit.settings import (BVU_ARCH_KEYS, CORRECTOR_CHECKPOINT_KEYS, PU_ESMN_
 
 def read_checkpoint(path: str | os.PathLike) -> dict:
     """The checkpoint dict at ``path``, on the CPU, through the one weights-only loader
-    (``run.safe_checkpoint.load_weights_only``); errors name the file."""
+    (``checkpoints.safe_load.load_weights_only``); errors name the file."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: checkpoint file not found")

@@ -42,7 +42,7 @@ def run_fit(cfg: DictConfig) -> dict[str, Any]:
     """Train ``cfg`` (a composed train.yaml). Returns {"metrics", "best_ckpt", "last_ckpt", "run_dir",
     "resumed_from"}; also written to ``<run folder>/result.json``. Config errors raise before any data is read.
 
-    Resuming checks the checkpoint first: weights-only (``safe_checkpoint``) and trained with the same model and
+    Resuming checks the checkpoint first: weights-only (``esm_lit.checkpoints``) and trained with the same model and
     data settings (``ckpt_settings.check_resume``). A run that is already finished (resuming trains no step) leaves
     its ``result.json`` as it was and returns it."""
     check_config(cfg)

@@ -10,7 +10,7 @@ both masks of the paper (Sec. IV-B):
 * **recency**: ``a`` is at least ``recent_window`` steps older than ``b`` (the authors exclude the last 80 frames).
 
 ``score(b) = max over admissible a of similarity(a, b)`` (0 when nothing is admissible); a loop closure is reported
-when ``score >= alpha``. Similarities come from a describer (``place_describers.py``) and lie in [0, 1]. With a
+when ``score >= alpha``. Similarities come from a describer (``baselines/place_describers.py``) and lie in [0, 1]. With a
 ``SequenceSpec`` (``sequence_matching.py``) the similarity of a pair is the mean over the views taken at the same
 progress before each (the steps' measured egomotion is then needed).
 """
