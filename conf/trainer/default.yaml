@@ -6,6 +6,7 @@ strategy: auto
 devices: 1
 num_nodes: 1
 max_epochs: 10
+max_steps: -1  # Lightning's default: no step limit (trainer.max_steps=N stops after N optimizer steps)
 min_epochs: 1
 precision: 32-true
 log_every_n_steps: 10

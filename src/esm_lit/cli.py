@@ -10,6 +10,8 @@ import importlib
 import os
 import sys
 
+from esm_lit.run.product_tips import drop_product_tips
+
 # Idle OpenMP threads sleep instead of spinning. On a shared or oversubscribed CPU, libgomp's default active wait
 # makes every numba/torch parallel call pay milliseconds (docs/notes/2026-12-cost-measurements.md). Must be set
 # before torch or numba load; export OMP_WAIT_POLICY=ACTIVE to restore the default.
@@ -50,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     if name not in SUBCOMMANDS:
         print(f"esm-lit: unknown subcommand {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
+    drop_product_tips()
     module = importlib.import_module(SUBCOMMANDS[name][0])
     rc = module.main(rest)
     return int(rc or 0)

@@ -47,3 +47,31 @@ def test_help_lists_the_sections_and_the_config(capsys):
     assert main(["bench", "--help"]) == 0
     out = capsys.readouterr().out
     assert f"sections: {', '.join(bench.SECTIONS)}" in out and "quick: false" in out
+
+
+def test_sim_bench_names_the_extra_that_brings_miniworld(monkeypatch):
+    """Without MiniWorld the comparison is skipped with the install line of pyproject.toml's ``bench`` extra."""
+    import tomllib
+    from pathlib import Path
+
+    from esm_lit.bench import sim
+    monkeypatch.setitem(sys.modules, "miniworld", None)  # import fails as where it is not installed
+    msg = sim._miniworld_rate(0.01)
+    assert msg.startswith("skipped: miniworld not importable") and 'pip install -e ".[bench]"' in msg
+    extras = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"]
+    assert any(dep.startswith("miniworld") for dep in extras["bench"])
+
+
+def test_train_bench_bare_loop_raises_no_requires_grad_warning(monkeypatch):
+    """The bare loop syncs its loss once per batch without Torch's "Converting a tensor with requires_grad=True to a
+    scalar" warning (the loss is detached first; the value read is the same)."""
+    import warnings
+
+    from esm_lit.bench import train
+    monkeypatch.setattr(train, "B", 2)
+    monkeypatch.setattr(train, "T", 8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        seconds, steps = train._bare(train._batches(2))
+    assert steps == 8 // train.K and seconds > 0

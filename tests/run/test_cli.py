@@ -64,3 +64,20 @@ def test_evaluate_reproduce_and_bench_share_the_override_grammar(capsys, tmp_pat
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert err.strip() == err.strip().splitlines()[0] and message in err, (argv, err)
+
+
+def test_evaluate_name_help_lists_the_command_line_keys(capsys):
+    """``esm-lit evaluate <name> --help`` names every key as the command line takes it (``logger=``, the choices
+    of an enum, ``models.NAME=`` for a dict), and never ``run``'s keyword ``loggers``."""
+    import dataclasses
+
+    from esm_lit.evaluation.configs import EVALUATIONS
+    for name, (schema, _) in EVALUATIONS.items():
+        assert main(["evaluate", name, "--help"]) == 0
+        out = capsys.readouterr().out
+        keys = next(line for line in out.splitlines() if line.startswith("keys: "))
+        assert "logger=wandb|csv|tensorboard|none" in keys and "loggers" not in out, name
+        for f in dataclasses.fields(schema):
+            assert f" {f.name}=" in keys or f" {f.name}.NAME=" in keys, (name, f.name)
+    assert main(["evaluate", "fig5", "--help"]) == 0
+    assert " models.NAME= " in capsys.readouterr().out

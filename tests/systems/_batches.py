@@ -58,3 +58,12 @@ def trainer(tmp_path, **kw):
                 enable_model_summary=False, default_root_dir=str(tmp_path))
     base.update(kw)
     return L.Trainer(**base)
+
+
+def fit_train_only(tr, system, train_loader) -> None:
+    """``tr.fit`` with no validation on purpose (``tr`` has ``limit_val_batches=0``). The systems define a
+    ``validation_step``, so the train loader is passed as the val loader too: Lightning then has a loader and does
+    not warn that the step has none, and with ``limit_val_batches=0`` no validation batch is drawn."""
+    if tr.limit_val_batches != 0:
+        raise ValueError("fit_train_only: build the trainer with limit_val_batches=0")
+    tr.fit(system, train_dataloaders=train_loader, val_dataloaders=train_loader)

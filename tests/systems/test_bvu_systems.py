@@ -7,7 +7,7 @@ import torch
 from esm_lit.systems.bvu import BVUPerFrameSystem, BVURecurrentSystem
 from esm_lit.checkpoints.weights import load_prefixed
 
-from ._batches import MICRO, TINY, loader, trainer
+from ._batches import MICRO, TINY, fit_train_only, loader, trainer
 
 
 def micro_loader(**kw):
@@ -20,7 +20,7 @@ def test_one_tbptt_batch_makes_one_optimizer_step_per_chunk(tmp_path, k, chunks)
     sys = BVURecurrentSystem(**MICRO, tbptt_k=k)
     before = [p.detach().clone() for p in sys.bvu.parameters()]
     tr = trainer(tmp_path, max_epochs=1, limit_train_batches=1, limit_val_batches=0)
-    tr.fit(sys, train_dataloaders=micro_loader(n=4, T=8))
+    fit_train_only(tr, sys, micro_loader(n=4, T=8))
     assert tr.global_step == chunks
     assert any(not torch.equal(a, b) for a, b in zip(before, sys.bvu.parameters()))
 
@@ -39,7 +39,7 @@ def test_short_per_frame_fit_lowers_the_loss(tmp_path):
     dl = loader(n=8, T=4, batch_size=8)  # 32 px / 32 cells: the 16-cell maps are too coarse to learn in 40 epochs
     sys = BVUPerFrameSystem(**TINY)
     before = _eval_loss(sys, dl)
-    trainer(tmp_path, max_epochs=40, limit_val_batches=0).fit(sys, train_dataloaders=dl)
+    fit_train_only(trainer(tmp_path, max_epochs=40, limit_val_batches=0), sys, dl)
     after = _eval_loss(sys, dl)
     assert after < 0.5 * before, (before, after)
 
@@ -59,7 +59,7 @@ def test_recurrent_fit_with_teacher_forcing_and_step_schedule(tmp_path):
 
 def _checkpoint(tmp_path, sys, name="ckpt.ckpt"):
     tr = trainer(tmp_path, max_epochs=1, limit_train_batches=1, limit_val_batches=0)
-    tr.fit(sys, train_dataloaders=micro_loader(n=4, T=4))
+    fit_train_only(tr, sys, micro_loader(n=4, T=4))
     path = tmp_path / name
     tr.save_checkpoint(path)
     return path

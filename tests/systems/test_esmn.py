@@ -12,7 +12,7 @@ from esm_lit.systems.bvu import BVUPerFrameSystem
 from esm_lit.systems.esmn import ESMNSystem
 from esm_lit.runtime.preprocess import frames_to_network
 
-from ._batches import TINY, loader, trainer
+from ._batches import TINY, fit_train_only, loader, trainer
 
 SMALL = dict(mapper="small", image_size=32, map_size=32, map_extent=7.68, mapper_kwargs={"width": 8, "hidden": 32},
              place_net="small", pu_dim=16, pu_kwargs={"width": 8, "hidden": 32}, memory_size=48,
@@ -43,7 +43,7 @@ def _module_and_stream(tmp_path, sys, frames, sample):
     """Fine-tune ``sys`` one pass on the episode (real weights), checkpoint it, then run the episode through the
     module (eval, no gradients) and through ``ESMNStream.from_checkpoint``. Returns (module output, stream steps)."""
     tr = trainer(tmp_path, max_epochs=1, limit_val_batches=0)
-    tr.fit(sys, train_dataloaders=_loader(sample))
+    fit_train_only(tr, sys, _loader(sample))
     path = tmp_path / "esmn.ckpt"
     tr.save_checkpoint(path)
     sys.eval()
@@ -61,7 +61,7 @@ def test_tbptt_over_a_long_episode_makes_one_step_per_chunk_and_keeps_frozen_par
     pu_before = {k: v.clone() for k, v in sys.place_net.state_dict().items()}
     bvu_before = {k: v.clone() for k, v in sys.bvu.state_dict().items()}
     tr = trainer(tmp_path, max_epochs=1, limit_val_batches=0)
-    tr.fit(sys, train_dataloaders=_loader(sample))
+    fit_train_only(tr, sys, _loader(sample))
     assert tr.global_step == 3
     for k, v in sys.place_net.state_dict().items():
         assert torch.equal(v, pu_before[k]), f"frozen place_net entry {k} changed"
@@ -72,7 +72,7 @@ def test_tbptt_over_a_long_episode_makes_one_step_per_chunk_and_keeps_frozen_par
 def test_parts_load_from_pretraining_checkpoints_strictly(tmp_path):
     per_frame = BVUPerFrameSystem(**TINY)
     tr = trainer(tmp_path, max_epochs=1, limit_train_batches=1, limit_val_batches=0)
-    tr.fit(per_frame, train_dataloaders=loader(n=4, T=2))
+    fit_train_only(tr, per_frame, loader(n=4, T=2))
     path = tmp_path / "bvu.ckpt"
     tr.save_checkpoint(path)
     sys = ESMNSystem(**SMALL, bvu_ckpt=str(path))

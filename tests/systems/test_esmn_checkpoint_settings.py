@@ -11,7 +11,7 @@ from esm_lit.systems.esmn import ESMNSystem
 from esm_lit.systems.global_baselines import LSTMDirectSystem
 from esm_lit.systems.pu import PlaceUnitSystem
 
-from ._batches import loader, trainer
+from ._batches import fit_train_only, loader, trainer
 
 BVU_KW = dict(mapper="small", image_size=32, map_size=32, map_extent=7.68, mapper_kwargs={"width": 8, "hidden": 32})
 
@@ -24,7 +24,7 @@ def ckpts(tmp_path_factory):
     torch.manual_seed(0)
     gated = BVUPerFrameSystem(**BVU_KW)  # merge left at its default
     tr = trainer(d, max_epochs=1, limit_train_batches=1, limit_val_batches=0)
-    tr.fit(gated, train_dataloaders=loader(n=4, T=2))
+    fit_train_only(tr, gated, loader(n=4, T=2))
     out["bvu"] = d / "bvu.ckpt"
     tr.save_checkpoint(out["bvu"])
     out["bvu_module"] = gated

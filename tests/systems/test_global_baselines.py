@@ -11,7 +11,7 @@ from esm_lit.systems.global_baselines import (CNN3DDirectSystem, LSTMDirectSyste
                                               subsample_frames)
 from esm_lit.runtime.targets import world_windows
 
-from ._batches import trainer
+from ._batches import fit_train_only, trainer
 
 LSTM = dict(mapper="small", image_size=16, map_size=16, mapper_kwargs={"width": 4, "hidden": 16}, hidden=16,
             out_size=8, global_extent=4.0, tbptt_k=8, lr=3e-3)
@@ -45,9 +45,10 @@ def test_subsampling_keeps_every_kth_frame_pads_with_zeros_and_refuses_beyond_ca
 def test_shapes_and_targets_are_the_gt_windows_at_the_true_pose():
     b = _episode()
     lstm = LSTMDirectSystem(**LSTM)
-    maps, (h, c) = lstm(b["frames"])
+    with torch.no_grad():
+        maps, (h, c) = lstm(b["frames"])
     assert maps.shape == (1, 12, 8, 8) and h.shape == (1, 1, 16)
-    assert float(maps.min()) >= 0 and float(maps.max()) <= 1
+    assert maps.min().item() >= 0 and maps.max().item() <= 1
     want = world_windows(b["global_free"][0], b["pose"][0], b["global_origin"][0], 0.1, 8, 0.5)
     assert torch.allclose(lstm._targets(b, b["pose"][0]), want)
     cnn = CNN3DDirectSystem(**CNN3D)
@@ -67,7 +68,7 @@ def test_training_lowers_the_loss_and_the_checkpoint_loads_weights_only(tmp_path
     val = trainer(tmp_path)
     before = float(val.validate(sys, dl, verbose=False)[0]["val/loss"])
     tr = trainer(tmp_path, max_epochs=15, limit_val_batches=0)
-    tr.fit(sys, train_dataloaders=dl)
+    fit_train_only(tr, sys, dl)
     after = float(val.validate(sys, dl, verbose=False)[0]["val/loss"])
     assert after < 0.8 * before, (before, after)
     path = tmp_path / "m.ckpt"

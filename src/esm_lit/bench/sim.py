@@ -57,6 +57,10 @@ def _rate(fn, n_items: int, min_s: float) -> float:
             return n / dt
 
 
+#: how to get the comparison: pyproject.toml's ``bench`` extra brings MiniWorld, gymnasium and pyglet
+MINIWORLD_HINT = 'install the "bench" extra for it: pip install -e ".[bench]"'
+
+
 def _miniworld_rate(min_s: float) -> float | str:
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
     try:
@@ -65,7 +69,7 @@ def _miniworld_rate(min_s: float) -> float | str:
         import gymnasium as gym
         import miniworld  # noqa: F401  (registers the environments)
     except Exception as e:  # pragma: no cover - depends on the machine
-        return f"skipped: miniworld not importable ({type(e).__name__}: {e})"
+        return f"skipped: miniworld not importable ({type(e).__name__}: {e}); {MINIWORLD_HINT}"
     try:
         env = gym.make("MiniWorld-Maze-v0", obs_width=64, obs_height=64)
         env.reset(seed=0)

@@ -75,7 +75,7 @@ def _bare(batches) -> tuple[float, int]:
             opt.step()
             state = state.detach()
             steps += 1
-        float(loss)  # the Lightning side syncs the logged loss once per batch too
+        loss.detach().item()  # the Lightning side syncs the logged loss once per batch too
     return time.perf_counter() - t0, steps
 
 

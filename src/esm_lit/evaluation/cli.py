@@ -22,6 +22,8 @@ import json
 import math
 import os
 import sys
+import typing
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -124,8 +126,25 @@ def _help(name: str, overrides: list[str]) -> str:
     module = importlib.import_module(f"esm_lit.evaluation.{name}")
     schema = EVALUATIONS[name][0]
     return (f"usage: esm-lit evaluate {name} key=value ...   (??? = required)\n\n"
+            f"keys: {command_line_keys(schema)}\n\n"
             f"conf/evaluate/{name}.yaml, schema esm_lit.evaluation.configs.{schema.__name__}; the composed config:\n"
             f"\n{text}\n{(module.__doc__ or '').strip()}")
+
+
+def command_line_keys(schema: type) -> str:
+    """The ``key=`` names the command line takes for ``schema`` (a dict field as ``key.NAME=``, an enum with its
+    choices), in the schema's order: ``root= out_dir= ... logger=wandb|csv|tensorboard|none``."""
+    hints = typing.get_type_hints(schema)
+    out = []
+    for f in dataclasses.fields(schema):
+        hint = hints[f.name]
+        if isinstance(hint, type) and issubclass(hint, Enum):
+            out.append(f"{f.name}=" + "|".join(str(m.value) for m in hint))
+        elif typing.get_origin(hint) in (dict, typing.Dict):
+            out.append(f"{f.name}.NAME=")
+        else:
+            out.append(f"{f.name}=")
+    return " ".join(out)
 
 
 def main(argv: list[str]) -> int:

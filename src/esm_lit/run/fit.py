@@ -9,11 +9,15 @@ checkpoint, so an interrupted run ends with the same weights as an uninterrupted
 from __future__ import annotations
 
 import json
+import os
 import sys
+from pathlib import Path
 from typing import Any
 
 import lightning as L
 import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig
 
@@ -22,7 +26,8 @@ from esm_lit.run.ckpt_settings import check_resume, data_image_size_follows, sou
 from esm_lit.run.instantiate import (callbacks_from, check_config, datamodule_from, loggers_from, model_from,
                                      trainer_from)
 from esm_lit.run.logging_utils import log_hyperparameters
-from esm_lit.run.run_dir import last_checkpoint, resolve_fit_ckpt, run_dir, write_result
+from esm_lit.run.run_dir import (holds_only_hydra_files, last_checkpoint, remove_failed_start, resolve_fit_ckpt,
+                                 run_dir, write_result)
 from esm_lit.run.value_checks import check_map_size
 from esm_lit.checkpoints import load_weights_only
 from esm_lit.run.wandb_runs import finish_wandb
@@ -44,10 +49,29 @@ def run_fit(cfg: DictConfig) -> dict[str, Any]:
 
     Resuming checks the checkpoint first: weights-only (``esm_lit.checkpoints``) and trained with the same model and
     data settings (``ckpt_settings.check_resume``). A run that is already finished (resuming trains no step) leaves
-    its ``result.json`` as it was and returns it."""
+    its ``result.json`` as it was and returns it.
+
+    A fit that fails before its first optimizer step in a folder that held only Hydra's files removes the folder
+    (``run_dir.remove_failed_start``), except inside a sweep, which records the failed job there."""
     check_config(cfg)
     data_image_size_follows(cfg, source_image_size(cfg.model), task_overrides())
     folder = run_dir(cfg)
+    was_unused = holds_only_hydra_files(folder)
+    started: list[L.Trainer] = []
+    try:
+        return _fit_in(cfg, folder, started)
+    except Exception:
+        if not _in_sweep() and "LOCAL_RANK" not in os.environ:  # rank 0 of a single run
+            remove_failed_start(folder, was_unused, started[0].global_step if started else 0)
+        raise
+
+
+def _in_sweep() -> bool:
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+
+
+def _fit_in(cfg: DictConfig, folder: Path, started: list[L.Trainer]) -> dict[str, Any]:
+    """``run_fit`` in ``folder``; the Trainer, once made, is appended to ``started``."""
     ckpt = resolve_fit_ckpt(cfg, folder)
     checkpoint = load_weights_only(ckpt) if ckpt else None
     setup_run(cfg)
@@ -60,6 +84,7 @@ def run_fit(cfg: DictConfig) -> dict[str, Any]:
     loggers = loggers_from(cfg, folder)
     try:
         trainer = trainer_from(cfg, callbacks, loggers)
+        started.append(trainer)
         log_hyperparameters(trainer, cfg, model)
         trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt)
         previous = folder / "result.json"

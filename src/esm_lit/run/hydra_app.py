@@ -22,6 +22,7 @@ import math
 import os
 import sys
 import traceback
+from pathlib import Path
 from typing import Any, Callable
 
 from hydra import compose, initialize_config_dir
@@ -90,7 +91,7 @@ def _job(subcommand: str, task: Callable[[DictConfig], dict[str, Any]], prog: st
 
     from esm_lit.run.checkpoint_io import CheckpointWriteError
     from esm_lit.run.instantiate import check_config
-    from esm_lit.run.run_dir import resolve_fit_ckpt, run_dir, write_result
+    from esm_lit.run.run_dir import remove_if_unused, resolve_fit_ckpt, run_dir, write_result
     hc = HydraConfig.get()
     multirun = hc.mode == RunMode.MULTIRUN
     cfg.task = subcommand
@@ -103,6 +104,8 @@ def _job(subcommand: str, task: Callable[[DictConfig], dict[str, Any]], prog: st
         result = task(cfg)
     except Exception as e:
         if not multirun:
+            if subcommand == "fit" and "LOCAL_RANK" not in os.environ:  # no empty run folder after a failed start
+                remove_if_unused(Path(hc.runtime.output_dir))
             if isinstance(e, OmegaConfBaseException):  # a value that does not resolve (``???``, ${bad.key})
                 print(f"esm-lit {subcommand}: {compose_error(e)}", file=sys.stderr)
                 raise SystemExit(2) from None

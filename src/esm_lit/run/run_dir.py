@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,41 @@ def run_dir(cfg: DictConfig) -> Path:
     path = Path(out).expanduser().resolve()
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def holds_only_hydra_files(folder: Path) -> bool:
+    """True when ``folder`` holds nothing but Hydra's ``.hydra/`` (the composed config) and job ``*.log`` files
+    (or nothing): no run has written anything of its own there yet."""
+    for entry in Path(folder).iterdir():
+        if entry.is_symlink():
+            return False
+        if not ((entry.name == ".hydra" and entry.is_dir()) or (entry.suffix == ".log" and entry.is_file())):
+            return False
+    return True
+
+
+def remove_if_unused(folder: Path) -> bool:
+    """Delete ``folder`` when it holds only Hydra's files (``holds_only_hydra_files``); a folder with a checkpoint,
+    ``result.json``, ``wandb_ids.txt``, logger output or any other file is kept. Returns whether it was removed."""
+    folder = Path(folder)
+    if not folder.is_dir() or not holds_only_hydra_files(folder):
+        return False
+    shutil.rmtree(folder)
+    return True
+
+
+def remove_failed_start(folder: Path, was_unused: bool, steps: int) -> bool:
+    """Delete the folder of a fit that failed before its first optimizer step (``steps == 0``) in a folder that
+    held only Hydra's files when it started (``was_unused``), with the loggers' start-up files (an empty W&B
+    offline run, ``wandb_ids.txt``, CSV ``hparams.yaml``). Kept whenever a checkpoint or ``result.json`` is there,
+    the folder held anything else before, or a step was trained. Returns whether it was removed."""
+    folder = Path(folder)
+    if not was_unused or steps != 0 or not folder.is_dir():
+        return False
+    if (folder / "result.json").exists() or any((folder / "checkpoints").glob("*")):
+        return False
+    shutil.rmtree(folder)
+    return True
 
 
 def last_checkpoint(folder: Path) -> Path:
