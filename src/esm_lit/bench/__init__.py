@@ -16,10 +16,9 @@ from dataclasses import dataclass, field
 from typing import List, Optional
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import OmegaConf
 
 from esm_lit.atomic import write_text_atomic
-from esm_lit.run.hydra_app import compose_checked, settings_of
+from esm_lit.run.hydra_app import compose_checked, composed_yaml, settings_of
 
 #: section name -> module. Add a section by adding a module with ``run(args)`` and listing it here.
 SECTIONS: dict[str, str] = {
@@ -57,11 +56,8 @@ def bench_config(argv: list[str]) -> BenchConfig:
 
 
 def _help(argv: list[str]) -> str:
-    try:
-        register_bench_schema()
-        text = OmegaConf.to_yaml(compose_checked("bench", [a for a in argv if a not in ("-h", "--help")]))
-    except ValueError as e:
-        text = f"(could not compose: {e})\n"
+    register_bench_schema()
+    text = composed_yaml(lambda: compose_checked("bench", [a for a in argv if a not in ("-h", "--help")]))
     return (f"usage: esm-lit bench [sections=[{','.join(SECTIONS)}]] [json=PATH] [quick=true]\n\n"
             f"sections: {', '.join(SECTIONS)}\n\n{__doc__.strip()}\n\n"
             f"conf/bench.yaml, schema esm_lit.bench.BenchConfig; the composed config:\n\n{text}")

@@ -23,9 +23,9 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from omegaconf import OmegaConf
 
 from esm_lit.cli import main as cli_main
+from esm_lit.run.hydra_app import composed_yaml
 from esm_lit.reproduce.config import (ReproduceConfig, compose_reproduce, preset_names, reproduce_config,
                                      split_preset)
 from esm_lit.reproduce.context import Context, Stage
@@ -139,10 +139,7 @@ def run(argv: list[str]) -> tuple[Path, list[str]]:
 
 def _help(argv: list[str]) -> str:
     preset, overrides = split_preset([a for a in argv if a not in ("-h", "--help")])
-    try:
-        text = OmegaConf.to_yaml(compose_reproduce(preset, overrides))
-    except ValueError as e:
-        text = f"(could not compose: {e})\n"
+    text = composed_yaml(lambda: compose_reproduce(preset, overrides))
     return (f"{__doc__.strip()}\n\nstages: {', '.join(s.name for s in stages())}\n\n"
             f"conf/reproduce/{preset}.yaml (presets: {', '.join(preset_names())}), schema "
             f"esm_lit.reproduce.config.ReproduceConfig; the composed config:\n\n{text}")

@@ -230,6 +230,14 @@ def schema_node(schema: type) -> DictConfig:
     return node
 
 
+def composed_yaml(compose: Callable[[], DictConfig]) -> str:
+    """For ``--help``: the YAML of the config ``compose()`` builds, or why it could not be composed."""
+    try:
+        return OmegaConf.to_yaml(compose())
+    except ValueError as e:
+        return f"(could not compose: {e})\n"
+
+
 def compose_checked(config_name: str, overrides: list[str], config_dir: str | os.PathLike | None = None) -> DictConfig:
     """``config_name`` composed with Hydra ``overrides`` and checked by its schema (and by
     ``safe_config.check_targets``); ValueError of one line naming the bad key, value or flag. ``config_dir``: the
