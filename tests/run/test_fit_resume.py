@@ -123,3 +123,17 @@ def test_trainer_max_steps_is_a_key_of_the_trainer_group(run_dataset, tmp_path):
     res = json.loads((tmp_path / "default" / "steps" / "result.json").read_text())
     ckpt = torch.load(res["last_ckpt"], weights_only=True)
     assert ckpt["global_step"] == 3
+
+
+def test_the_working_directory_is_never_removed(tmp_path, monkeypatch):
+    """A run folder that is the working directory (hydra.run.dir=.) survives even when it holds only Hydra's
+    files."""
+    from esm_lit.run.run_dir import remove_failed_start, remove_if_unused
+
+    (tmp_path / ".hydra").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert not remove_if_unused(tmp_path) and not remove_failed_start(tmp_path, True, 0)
+    sub = tmp_path / "run"
+    (sub / ".hydra").mkdir(parents=True)
+    assert remove_if_unused(sub) and not sub.exists()
+    assert tmp_path.is_dir()

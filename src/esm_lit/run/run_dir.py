@@ -48,11 +48,17 @@ def holds_only_hydra_files(folder: Path) -> bool:
     return True
 
 
+def _is_cwd_or_above(folder: Path) -> bool:
+    """Whether ``folder`` is the working directory or one of its parents (never removed, whatever it holds)."""
+    here = Path.cwd().resolve()
+    return folder.resolve() in (here, *here.parents)
+
+
 def remove_if_unused(folder: Path) -> bool:
     """Delete ``folder`` when it holds only Hydra's files (``holds_only_hydra_files``); a folder with a checkpoint,
     ``result.json``, ``wandb_ids.txt``, logger output or any other file is kept. Returns whether it was removed."""
     folder = Path(folder)
-    if not folder.is_dir() or not holds_only_hydra_files(folder):
+    if not folder.is_dir() or _is_cwd_or_above(folder) or not holds_only_hydra_files(folder):
         return False
     shutil.rmtree(folder)
     return True
@@ -64,7 +70,7 @@ def remove_failed_start(folder: Path, was_unused: bool, steps: int) -> bool:
     offline run, ``wandb_ids.txt``, CSV ``hparams.yaml``). Kept whenever a checkpoint or ``result.json`` is there,
     the folder held anything else before, or a step was trained. Returns whether it was removed."""
     folder = Path(folder)
-    if not was_unused or steps != 0 or not folder.is_dir():
+    if not was_unused or steps != 0 or not folder.is_dir() or _is_cwd_or_above(folder):
         return False
     if (folder / "result.json").exists() or any((folder / "checkpoints").glob("*")):
         return False
