@@ -36,7 +36,8 @@ stages:                  # extra esm-lit fit overrides per training stage
   finetune_esmn: [trainer.max_epochs=1]  # mapper, merge, place net, corrector from the checkpoints
   train_lstm_direct: [trainer.max_epochs=30]
   train_cnn3d_direct: [trainer.max_epochs=30]
-evals: {}                # extra esm-lit evaluate overrides per evaluation stage
+evals:                   # extra esm-lit evaluate overrides per evaluation stage
+  video: [max_steps=600]
 sweeps:
   lambda_values: [0.1, 0.3, 0.5, 0.7, 0.9]
   lambda_overrides: [trainer.max_epochs=2]

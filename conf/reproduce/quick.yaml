@@ -42,7 +42,9 @@ stages:                  # extra esm-lit fit overrides per training stage
   finetune_esmn: [trainer.max_epochs=1, trainer.num_sanity_val_steps=0]  # settings from the checkpoints
   train_lstm_direct: [trainer.max_epochs=3, trainer.num_sanity_val_steps=0]
   train_cnn3d_direct: [trainer.max_epochs=3, trainer.num_sanity_val_steps=0]
-evals: {}                # extra esm-lit evaluate overrides per evaluation stage
+evals:                   # extra esm-lit evaluate overrides per evaluation stage
+  video: [max_steps=300]
+  planner: [max_steps=448, n_goals=10, max_episodes=1]   # the first route up to Table I's first t
 sweeps:                  # 3 fits of 24 steps (batch 4) from the pretrained mapper; 4 validations on one route
   lambda_values: [0.25, 0.5, 0.75]
   lambda_overrides: [trainer.max_epochs=1, data.batch_size=4, ++trainer.limit_train_batches=24,

@@ -50,6 +50,8 @@ stages:                  # extra esm-lit fit overrides per training stage
 evals:                   # extra esm-lit evaluate overrides per evaluation stage
   table1: ["t_values=[64,160]"]
   fig6: [bow_words=16]
+  video: [max_steps=40]
+  planner: [max_steps=40, n_goals=5]
 sweeps:
   lambda_values: [0.25, 0.75]
   lambda_overrides: [trainer.max_epochs=1, ++trainer.limit_train_batches=2, ++trainer.limit_val_batches=2]

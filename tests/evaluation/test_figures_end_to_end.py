@@ -5,29 +5,17 @@ import csv
 import json
 import re
 
-import lightning as L
 import pytest
 import torch
 
 from esm_lit.cli import main as cli
+from tiny_runs import generate_tiny, save_untrained
 from esm_lit.episodes import read_episode
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    root = tmp_path_factory.mktemp("ds") / "tiny"
-    rc = cli(["generate", "dataset=quick", f"out_dir={root}", "progress=false", "preview=false",
-              "dataset.worlds=[maze1,maze6]", "dataset.episodes_per_world=1", "dataset.steps=64",
-              "dataset.loop_closure_worlds=[maze2_digits,maze6_digits]", "dataset.loop_closure_steps=200"])
-    assert rc == 0
-    return root
-
-
-def _ckpt(system, path):
-    tr = L.Trainer(logger=False, enable_progress_bar=False, max_steps=0)
-    tr.strategy.connect(system)
-    tr.save_checkpoint(path)
-    return str(path)
+    return generate_tiny(tmp_path_factory.mktemp("ds") / "tiny", 64, "[maze2_digits,maze6_digits]", 200)
 
 
 @pytest.mark.slow
@@ -37,9 +25,9 @@ def test_fig5_fig6_table1(dataset, tmp_path, capsys):
     from esm_lit.systems.pu import PlaceUnitSystem
 
     torch.manual_seed(0)
-    bvu = _ckpt(BVUPerFrameSystem(mapper="small"), tmp_path / "bvu.ckpt")
-    bic = _ckpt(BVUPerFrameSystem(mapper="biclassi"), tmp_path / "bic.ckpt")
-    pu = _ckpt(PlaceUnitSystem(place_net="small"), tmp_path / "pu.ckpt")
+    bvu = save_untrained(BVUPerFrameSystem(mapper="small"), tmp_path / "bvu.ckpt")
+    bic = save_untrained(BVUPerFrameSystem(mapper="biclassi"), tmp_path / "bic.ckpt")
+    pu = save_untrained(PlaceUnitSystem(place_net="small"), tmp_path / "pu.ckpt")
     out5 = fig5.run(dataset, tmp_path / "f5", {"BVU": bvu, "BiClassi": bic, "Chance": "chance"})
     assert {r[1] for r in out5["table"]} == {"BVU", "BiClassi", "Chance"}
     chance = [r for r in out5["table"] if r[1] == "Chance" and r[2] == 32][0]
@@ -79,23 +67,23 @@ def test_fig5_fig6_table1(dataset, tmp_path, capsys):
     assert len({r[-2] for r in auth["table"]}) == 1  # method-independent labels
     from esm_lit.systems.global_baselines import CNN3DDirectSystem, LSTMDirectSystem
 
-    lstm = _ckpt(LSTMDirectSystem(mapper="small", hidden=32, out_size=16, global_extent=15.36), tmp_path / "l.ckpt")
-    cnn3d = _ckpt(CNN3DDirectSystem(n_frames=4, out_size=16, global_extent=15.36), tmp_path / "c.ckpt")  # cap 46
+    lstm = save_untrained(LSTMDirectSystem(mapper="small", hidden=32, out_size=16, global_extent=15.36), tmp_path / "l.ckpt")
+    cnn3d = save_untrained(CNN3DDirectSystem(n_frames=4, out_size=16, global_extent=15.36), tmp_path / "c.ckpt")  # cap 46
     capsys.readouterr()
     out1 = table1.run(dataset, tmp_path / "t1", bvu, pu_ckpt=pu, lstm_ckpt=lstm, cnn3d_ckpt=cnn3d,
                       t_values=(32, 64), memory_size=64, recent_window=40, max_episodes=1)
     err = capsys.readouterr().err
-    for m in ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU", "HDU+BVU (true egomotion)"):
+    for m in ("3D-CNN", "LSTM Direct", "HDU+BVU", "ESMN", "HDU+BVU, true egomotion (ours)"):
         assert re.search(rf"^table1: {re.escape(m)} 1/1 episodes, \d+ steps, \d+ s$", err, re.M), (m, err)
     assert "\r" not in err and "\x1b" not in err
     quiet = table1.run(dataset, tmp_path / "t1q", bvu, t_values=(32,), memory_size=64, max_episodes=1,
                        progress=False)
-    assert [r[1] for r in quiet["table"]] == ["HDU+BVU", "HDU+BVU (true egomotion)"]
+    assert [r[1] for r in quiet["table"]] == ["HDU+BVU", "HDU+BVU, true egomotion (ours)"]
     assert "table1:" not in capsys.readouterr().err
     assert [(r[0], r[1]) for r in out1["table"]] == [
-        (t, m) for t in (32, 64) for m in ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU",
-                                            "HDU+BVU+PU+GU (registration)", "HDU+BVU+PU+GU (pose graph)",
-                                            "HDU+BVU (true egomotion)")]
+        (t, m) for t in (32, 64) for m in ("3D-CNN", "LSTM Direct", "HDU+BVU", "ESMN",
+                                            "ESMN + registration (ours)", "ESMN + pose graph (ours)",
+                                            "HDU+BVU, true egomotion (ours)")]
     capped = [r for r in out1["table"] if r[1] == "3D-CNN"]
     assert capped[0][2] == 1 and capped[1][2] == 0 and "t > model's capacity (46 steps)" in capped[1][-1]
     assert all(0.0 <= r[3] for r in out1["table"] if r[2])

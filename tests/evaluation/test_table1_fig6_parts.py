@@ -37,7 +37,7 @@ def test_resample_centred_scales_about_the_agent():
     assert torch.allclose(half, torch.ones(1, 8, 8), atol=1e-6)
     wide = resample_centred(g, 8.0, 16, 16.0)  # 16 m view: the 8 m source in the middle, zeros outside
     assert float(wide[0, :4].abs().max()) == 0.0 and torch.allclose(wide[0, 4:12, 4:12], g[0], atol=1e-6)
-    assert MODEL_ORDER == ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU")
+    assert MODEL_ORDER == ("3D-CNN", "LSTM Direct", "HDU+BVU", "ESMN")
 
 
 def test_authors_matrices_are_embedding_and_pixel_distances():

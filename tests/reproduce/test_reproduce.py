@@ -3,6 +3,7 @@ resume, the report; esm-lit evaluate: key checks."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -30,11 +31,28 @@ def _argv(ctx: Context) -> dict[str, list[str]]:
 def test_yaml_presets_give_the_stage_commands_of_the_python_presets(name):
     before = ARGV_BEFORE[name]
     ctx = Context(get_preset(name), Path(before["out_dir"]), before["logger"], before["workers"], before["seed"])
-    assert [[s.name, s.kind, list(s.needs)] for s in stages()] == before["stages"]
+    new = {s.name for s in stages()} - {s[0] for s in before["stages"]}  # added since (issue 21: eval_video, ...)
+    assert "eval_video" in new  # the old stages keep their order, kinds, needs and argv
+    assert [[s.name, s.kind, list(s.needs)] for s in stages() if s.name not in new] == before["stages"]
     got = _argv(ctx)
-    assert got.keys() == before["argv"].keys()
+    assert got.keys() - new == before["argv"].keys()
     for stage, argv in before["argv"].items():
         assert got[stage] == argv, stage
+    names = [s.name for s in stages()]
+    assert names.index("eval_video") == names.index("eval_table1") + 1
+    out = before["out_dir"]
+    steps = {"quick": 300, "paper": 600, "smoke": 40}[name]
+    assert got["eval_video"] == ["evaluate", "video", f"out_dir={out}/eval/video", f"logger={before['logger']}",
+                                 f"root={out}/data/maze_long", "esmn_ckpt=/CKPT/finetune_esmn/last.ckpt",
+                                 "split=test", "episode=0", f"max_steps={steps}"]
+    assert names.index("eval_planner") > names.index("eval_table1")
+    planner_extra = {"quick": ["max_steps=448", "n_goals=10", "max_episodes=1"], "paper": [],
+                     "smoke": ["max_steps=40", "n_goals=5"]}[name]
+    assert got["eval_planner"] == ["evaluate", "planner", f"out_dir={out}/eval/planner", f"logger={before['logger']}",
+                                   f"root={out}/data/maze_long", "bvu_ckpt=/CKPT/train_bvu/last.ckpt",
+                                   "pu_ckpt=/CKPT/pretrain_pu/last.ckpt",
+                                   "corrector_ckpt=/CKPT/pretrain_corrector/last.ckpt", f"seed={before['seed']}",
+                                   *planner_extra]
 
 
 def test_an_override_of_the_preset_changes_only_what_it_names(tmp_path):
@@ -132,6 +150,29 @@ def test_report_lists_stages_figures_tables_and_paper_numbers(tmp_path):
     assert "<td>0.0123</td>" in html
 
 
+def test_report_embeds_the_video_gif_and_links_the_mp4(tmp_path):
+    run_dir = tmp_path / "eval" / "video"
+    _png(run_dir / "esmn_video_last.png")
+    (run_dir / "esmn_video.gif").write_bytes(b"GIF89a")
+    (run_dir / "esmn_video.mp4").write_bytes(b"mp4")
+    results = {"_meta": {"preset": "quick"},
+               "eval_video": {"status": "ok", "seconds": 3.0, "argv": ["esm-lit", "evaluate", "video", "root=x"],
+                              "result": {"title": "A video", "run_dir": str(run_dir), "columns": ["episode", "steps"],
+                                         "table": [["maze1_ep0", 300]]}}}
+    (tmp_path / "stages.json").write_text(json.dumps(results))
+    ctx = Context(get_preset("quick"), tmp_path, "csv", 1, 0)
+    md = build_markdown(ctx)
+    assert "![esmn_video](eval/video/esmn_video.gif)" in md and "[esmn_video.mp4](eval/video/esmn_video.mp4)" in md
+    assert "| maze1_ep0 | 300 |" in md and "The last frame of the video above" in md
+    assert md.index("esmn_video.gif") < md.index("esmn_video_last.png")  # the GIF first, under the stage's header
+    html = write_report(ctx).with_suffix(".html").read_text()
+    assert "<img alt='esmn_video' src='eval/video/esmn_video.gif'>" in html
+    assert "<a href='eval/video/esmn_video.mp4'>esmn_video.mp4</a>" in html
+    del results["eval_video"]["result"]["run_dir"]  # not run / nothing on disk: no section, no error
+    (tmp_path / "stages.json").write_text(json.dumps(results))
+    assert "esmn_video.gif" not in build_markdown(Context(get_preset("quick"), tmp_path, "csv", 1, 0))
+
+
 def test_markdown_to_html_escapes_text():
     html = markdown_to_html("# T <x>\n\n| a | b |\n|---|---|\n| <1> | **2** |\n", "t")
     assert "<h1>T &lt;x&gt;</h1>" in html and "<td>&lt;1&gt;</td>" in html and "<td><b>2</b></td>" in html
@@ -172,11 +213,46 @@ def test_smoke_pipeline_end_to_end_and_resume(tmp_path):
     assert "## Sweeps" in md and "sweeps/masks/masks.png" in md and "Figure 5, indoor, t = 32 | BVU" in md
     rows = {(r[0], r[1]): r for r in states["eval_table1"]["result"]["table"]}
     for t in (64, 160):  # the smoke data stores the GT seen by both steps: no fallback note
-        assert {"HDU+BVU", "HDU+BVU+PU+GU", "HDU+BVU+PU+GU (fine-tuned)", "HDU+BVU+PU+GU (registration)",
-                "HDU+BVU (true egomotion)"} <= {m for (tt, m) in rows if tt == t}
+        assert {"HDU+BVU", "ESMN", "ESMN (fine-tuned, ours)", "ESMN + registration (ours)",
+                "HDU+BVU, true egomotion (ours)"} <= {m for (tt, m) in rows if tt == t}
         assert rows[(t, "HDU+BVU")][-1] == ""
     before = (out / "stages.json").read_text()
     assert main(["reproduce", "preset=smoke", f"out_dir={out}", "logger=csv", "workers=1"]) == 0
     after = json.loads((out / "stages.json").read_text())
     assert {k: v["seconds"] for k, v in after.items() if not k.startswith("_")} == \
         {k: v["seconds"] for k, v in json.loads(before).items() if not k.startswith("_")}
+
+
+def test_each_stage_prints_one_line_with_its_time(tmp_path, capsys, monkeypatch):
+    """``reproduce: stage NAME ok in N s`` after each stage run (failed: with its error; skipped: what it needs)."""
+    from esm_lit.reproduce import pipeline
+
+    calls = []
+
+    def fake_cli(argv):  # the in-process esm-lit command of a stage: generate succeeds, fit fails
+        calls.append(argv[0])
+        return 0 if argv[0] == "generate" else 1
+
+    monkeypatch.setattr(pipeline, "cli_main", fake_cli)
+    pipeline.run(["preset=smoke", f"out_dir={tmp_path}", "only=[generate_maze,pretrain_bvu,train_bvu]"])
+    out = capsys.readouterr().out
+    assert re.search(r"^reproduce: stage generate_maze ok in \d+ s$", out, re.M), out
+    assert re.search(r"^reproduce: stage pretrain_bvu failed in \d+ s: RuntimeError: stage pretrain_bvu failed "
+                     r"\(exit code 1\)", out, re.M), out
+    assert re.search(r"^reproduce: stage train_bvu skipped \(needs \['pretrain_bvu'\]\)$", out, re.M), out
+    assert calls == ["generate", "fit"]
+
+
+def test_report_has_the_planner_section_with_its_table_and_figure(tmp_path):
+    run_dir = tmp_path / "eval" / "planner"
+    _png(run_dir / "planner_paths.png")
+    (run_dir / "planner.md").write_text("| model | success_rate |\n|---|---|\n| ESMN | 0.6000 |\n")
+    results = {"_meta": {"preset": "quick", "commit": "abc1234", "seed": 0, "python": "3.11"},
+               "eval_planner": {"status": "ok", "seconds": 30.0, "argv": ["esm-lit", "evaluate", "planner"],
+                                "result": {"title": "The map put to use", "run_dir": str(run_dir)}}}
+    (tmp_path / "stages.json").write_text(json.dumps(results))
+    md = build_markdown(Context(get_preset("quick"), tmp_path, "csv", 1, 0))
+    section = md[md.index("## planner: The map put to use"):]
+    assert "path_length_ratio" in section and "| ESMN | 0.6000 |" in section
+    assert "![planner_paths](eval/planner/planner_paths.png)" in section
+    assert "*The map put to use (ours): plans on the first test route" in section

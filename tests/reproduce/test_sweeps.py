@@ -154,7 +154,7 @@ def test_report_lists_every_result_with_the_paper_beside_it_and_both_sweeps(tmp_
                       ["indoor", "BiClassi", 32, 9, 0.05, 0.6, 0.3], ["indoor", "Chance", 32, 9, 0.32, 0.0, 0.8]]}
     t1 = {"columns": ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "note"],
           "run_dir": str(tmp_path / "none"),
-          "table": [[448, "HDU+BVU+PU+GU (pose graph)", 2, 0.03, 0.74, 0.4, 3, ""],
+          "table": [[448, "ESMN + pose graph (ours)", 2, 0.03, 0.74, 0.4, 3, ""],
                     [1580, "3D-CNN", 2, 0.2, 0.1, 0.0, None, ""]]}
     results = {"_meta": {"preset": "quick"},
                "eval_fig5_indoor": {"status": "ok", "seconds": 1.0, "result": fig5},
@@ -180,7 +180,7 @@ def test_report_lists_every_result_with_the_paper_beside_it_and_both_sweeps(tmp_
            "meets or beats |" in glance
     assert "| Chance | 0.320 / 0.000 / 0.800 | 0.321 / -0.000 / 0.713 (Chance) | reference |" in glance
     assert "0.050 / 0.900" not in glance  # the t = 1 row is not Figure 5's result
-    assert "| Table I, t = 448 | HDU+BVU+PU+GU (pose graph) | 0.030 / 0.740 / 0.400 | 0.040 / 0.810 / 0.360 " \
+    assert "| Table I, t = 448 | ESMN + pose graph (ours) | 0.030 / 0.740 / 0.400 | 0.040 / 0.810 / 0.360 " \
            "(ESMN) | **falls short**: Cor |" in glance
     assert "| Table I, t = 1580 | 3D-CNN | 0.200 / 0.100 / 0.000 | — (3D-CNN) | no paper number |" in glance
     for missing in ("fig4", "fig5_mazes"):

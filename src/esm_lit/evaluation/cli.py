@@ -1,4 +1,4 @@
-"""``esm-lit evaluate <fig4|fig5|fig6|table1> key=value ...``: the paper's evaluations from the command line.
+"""``esm-lit evaluate <fig4|fig5|fig6|table1|video> key=value ...``: the paper's evaluations from the command line.
 
 ``<name>`` picks conf/evaluate/<name>.yaml, whose schema (evaluation/configs.py) holds the keyword arguments of
 ``esm_lit.evaluation.<name>.run``; the ``key=value`` arguments are Hydra overrides, as for every ``esm-lit``
@@ -13,6 +13,8 @@ Examples::
         models.BiClassi=logs/pretrain_biclassi/main/checkpoints/last.ckpt models.Chance=chance
     esm-lit evaluate fig6 root=data/maze_digits out_dir=eval/fig6 pu_ckpt=logs/pretrain_pu/main/checkpoints/last.ckpt
     esm-lit evaluate table1 root=data/maze_long out_dir=eval/table1 bvu_ckpt=... pu_ckpt=... corrector_ckpt=...
+    esm-lit evaluate planner root=data/maze_long out_dir=eval/planner bvu_ckpt=... pu_ckpt=... n_goals=20
+    esm-lit evaluate video root=data/maze_long out_dir=eval/video esmn_ckpt=... max_steps=300
 """
 from __future__ import annotations
 

@@ -133,6 +133,36 @@ class Table1Config:
     logger: LoggerKind = LoggerKind.wandb
 
 
+@dataclass
+class VideoConfig:
+    root: str = MISSING                    # dataset with long episodes
+    out_dir: str = MISSING                 # where esmn_video.mp4 / .gif and the first / last frame PNGs land
+    esmn_ckpt: str = MISSING               # ESMN checkpoint (esm-lit fit experiment=finetune_esmn)
+    split: str = "test"
+    episode: int = 0                       # which episode of the split (manifest order)
+    max_steps: Optional[int] = None        # null: the whole episode
+    fps: float = 10.0                      # frames (steps) per second of the MP4 and GIF
+    logger: LoggerKind = LoggerKind.wandb
+
+
+@dataclass
+class PlannerConfig:
+    root: str = MISSING                    # dataset with long episodes (Table I's routes)
+    out_dir: str = MISSING                 # planner.csv/.md and planner_paths.png land here
+    bvu_ckpt: str = MISSING
+    pu_ckpt: Optional[str] = None          # null: no "ESMN" row
+    corrector_ckpt: Optional[str] = None
+    split: str = "test"
+    memory_size: int = 200                 # cells (of the BVU's cell)
+    n_goals: int = 20                      # goals per episode
+    agent_radius_m: float = 0.2            # the agent's radius (the simulator's robot_radius), metres
+    seed: int = 0                          # goal sampling (plus the episode index)
+    max_steps: Optional[int] = None        # null: the whole episode
+    max_episodes: Optional[int] = None
+    progress: bool = True
+    logger: LoggerKind = LoggerKind.wandb
+
+
 #: evaluation name -> (its schema, one-line title)
 EVALUATIONS: dict[str, tuple[type, str]] = {
     "fig4": (Fig4Config, "Figure 4: camera views, GT and predicted local maps every 4th of 32 steps"),
@@ -140,6 +170,8 @@ EVALUATIONS: dict[str, tuple[type, str]] = {
                          "same-step)"),
     "fig6": (Fig6Config, "Figure 6a/6c: loop-closure PR curves, PU vs BoW vs pixel-wise vs chance, example pairs"),
     "table1": (Table1Config, "Table I + Figure 6b: global maps at chosen t with 15 % egomotion noise"),
+    "planner": (PlannerConfig, "The map put to use: plans on the final global map executed in the true world"),
+    "video": (VideoConfig, "A video of a map being built: camera, local map, global map + trajectories (MP4, GIF)"),
 }
 
 

@@ -17,6 +17,10 @@ from esm_lit.checkpoints import bvu_from_checkpoint
 from esm_lit.runtime.preprocess import network_to_uint8
 
 
+#: Figure 4's rows, top to bottom
+ROW_LABELS = ("camera", "GT (seen so far)", "predicted (BVU)")
+
+
 @torch.no_grad()
 def run(root: str | Path, out_dir: str | Path, ckpt: str | Path, split: str = "test", window_index: int = 0,
         every: int = 4, loggers: Any = None) -> dict[str, Any]:
@@ -33,11 +37,15 @@ def run(root: str | Path, out_dir: str | Path, ckpt: str | Path, split: str = "t
     steps = list(range(every - 1, sample["frames"].shape[0], every))
     N = preds.shape[-1]
     fig = new_figure(1.6 * len(steps), 5.0)
+    fig.suptitle(f"Figure 4: one {split} window, every {every}th step (arrow: the agent, facing up)", fontsize=9)
     for j, t in enumerate(steps):
-        cells = ((network_to_uint8(sample["frames"][t]), None, f"t={t + 1}"),
+        cells = ((network_to_uint8(sample["frames"][t]), None, f"step t={t + 1}"),
                  (sample["accum_map"][t].numpy(), "gray", None), (preds[0, t].numpy(), "Reds", None))
         for row, (img, cmap, title) in enumerate(cells):
             ax = fig.add_subplot(3, len(steps), row * len(steps) + j + 1)
+            if j == 0:  # row labels left of the first column (the axes themselves are switched off)
+                ax.text(-0.12, 0.5, ROW_LABELS[row], transform=ax.transAxes, rotation=90, ha="right",
+                        va="center", fontsize=8)
             ax.imshow(img, cmap=cmap, vmin=0 if cmap else None, vmax=1 if cmap else None)
             if row > 0:
                 ax.annotate("", xy=(N / 2 - 0.5, N / 2 - 3.5), xytext=(N / 2 - 0.5, N / 2 + 0.5),

@@ -22,7 +22,7 @@ from esm_lit.episodes import episode_dirs, read_meta
 from esm_lit.evaluation._episodes import episode_worlds, world_group
 from esm_lit.artifacts.files import write_table
 from esm_lit.artifacts.logged import log_figure
-from esm_lit.evaluation.curves import plot_map_curves, write_curves_csv
+from esm_lit.evaluation.curves import TITLES, plot_map_curves, write_curves_csv
 from esm_lit.metrics.map_curves import MapCurves
 from esm_lit.models import ChanceMapper
 from esm_lit.checkpoints import bvu_from_checkpoint
@@ -103,7 +103,10 @@ def run(root: str | Path, out_dir: str | Path, models: dict[str, str], split: st
             chance = {k: float(np.nanmean(series["Chance"][k])) for k in ("mse", "cor", "mi")} \
                 if "Chance" in series else None
             lines = {k: v for k, v in series.items() if k != "Chance" or chance is None}
-            plot_map_curves(lines, out_dir / f"fig5_{g}{suffix}.png", metrics=("mse", "cor", "mi"), chance=chance)
+            titles = None if ref == "final" else {m: f"{TITLES[m]}\nvs the GT at the same step t (ours)"
+                                                  for m in ("mse", "cor", "mi")}
+            plot_map_curves(lines, out_dir / f"fig5_{g}{suffix}.png", metrics=("mse", "cor", "mi"), chance=chance,
+                            titles=titles)
             if ref == "final":
                 plot_map_curves(series, out_dir / f"fig5_{g}_extra.png", metrics=("mi_binned", "free_iou", "free_f1"),
                                 titles={"free_iou": "free-space IoU", "free_f1": "free-space F1"})

@@ -7,18 +7,18 @@ episode (``LongEpisodeDataModule``; the HDU reports ``delta_measured``):
   capacity gives the row "t > model's capacity" (no numbers), as the paper;
 * "LSTM Direct" (``lstm_ckpt``, a ``LSTMDirectSystem``): its egocentric global map after t steps;
 * "HDU+BVU": the BVU integrated into the GU memory, no loop closure;
-* "HDU+BVU+PU+GU": the full ESMN (loop closure with the Place Unit, correction with the MapCorrector when given)
-  assembled from the pretrained parts ``bvu_ckpt`` + ``pu_ckpt`` (+ ``corrector_ckpt``);
-* "HDU+BVU+PU+GU (fine-tuned)": the fine-tuned composite of ``esmn_ckpt`` (an ESMNSystem checkpoint);
-* "HDU+BVU+PU+GU (registration)" (``register=True``, needs ``pu_ckpt``): our variant of the correction, the pose
+* "ESMN" (the paper's HDU+BVU+PU+GU): the full ESMN (loop closure with the Place Unit, correction with the
+  MapCorrector when given), assembled from the pretrained parts ``bvu_ckpt`` + ``pu_ckpt`` (+ ``corrector_ckpt``);
+* "ESMN (fine-tuned, ours)": the fine-tuned composite of ``esmn_ckpt`` (an ESMNSystem checkpoint);
+* "ESMN + registration (ours)" (``register=True``, needs ``pu_ckpt``): our variant of the correction, the pose
   corrected on each loop closure (at most one every ``register_gap`` steps) by registering the current view's map
   with the recalled one's (``corrector: register``; ``register_kwargs`` go to ViewRegistration).
-* "HDU+BVU+PU+GU (pose graph)" (``posegraph=True``, needs ``pu_ckpt``): the registered loop closures become
+* "ESMN + pose graph (ours)" (``posegraph=True``, needs ``pu_ckpt``): the registered loop closures become
   edges of a pose graph over the whole trajectory, and the memory is redrawn from the BVU's observations at the
   optimised poses (``corrector: posegraph``; ``posegraph_kwargs`` go to ViewRegistration / PoseGraph by name).
 
 ``egomotion="true"`` feeds the true egomotion instead. ``ceiling=True`` (default) adds the row
-"HDU+BVU (true egomotion)": the same BVU and memory without egomotion noise, i.e. what drift costs.
+"HDU+BVU, true egomotion (ours)": the same BVU and memory without egomotion noise, i.e. what drift costs.
 
 The direct baselines' maps (their ``out_size`` cells over ``global_extent`` m, agent-centred) are resampled onto the
 memory's grid (``memory_size`` cells of the BVU's cell), so every row is compared with the same GT window.
@@ -52,11 +52,13 @@ from esm_lit.runtime.targets import seen_world_map, world_windows
 
 COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "note"]
 #: row order of the table (the paper's)
-MODEL_ORDER = ("3D-CNN", "LSTM Direct", "HDU+BVU", "HDU+BVU+PU+GU")
-FINE_TUNED = "HDU+BVU+PU+GU (fine-tuned)"
-REGISTERED = "HDU+BVU+PU+GU (registration)"
-POSE_GRAPH = "HDU+BVU+PU+GU (pose graph)"
-CEILING = "HDU+BVU (true egomotion)"
+#: row names: the paper's four, then our variants (marked "ours")
+MODEL_ORDER = ("3D-CNN", "LSTM Direct", "HDU+BVU", "ESMN")
+FULL = "ESMN"
+FINE_TUNED = "ESMN (fine-tuned, ours)"
+REGISTERED = "ESMN + registration (ours)"
+POSE_GRAPH = "ESMN + pose graph (ours)"
+CEILING = "HDU+BVU, true egomotion (ours)"
 ROW_ORDER = (*MODEL_ORDER, FINE_TUNED, REGISTERED, POSE_GRAPH, CEILING)
 
 
@@ -118,7 +120,7 @@ def _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings, bvu_file=Non
     if pu_ckpt is not None:
         place_net, pu = place_net_from_checkpoint(pu_ckpt)
         corrector = None if corrector_ckpt is None else corrector_from_checkpoint(corrector_ckpt)
-        out["HDU+BVU+PU+GU"] = ({"bvu": bvu, "place_net": place_net, "corrector": corrector},
+        out[FULL] = ({"bvu": bvu, "place_net": place_net, "corrector": corrector},
                                 {**settings, "distance": pu["distance"],
                                  "corrector": "none" if corrector is None else "3dcnn"})
     return dict(sorted(out.items(), key=lambda kv: ROW_ORDER.index(kv[0])))
@@ -162,8 +164,8 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
     models = _models(bvu_ckpt, pu_ckpt, corrector_ckpt, esmn_ckpt, settings, bvu_file)
     for row, on, kind, kwargs in ((REGISTERED, register, "register", register_kwargs),
                                   (POSE_GRAPH, posegraph, "posegraph", posegraph_kwargs)):
-        if on and "HDU+BVU+PU+GU" in models:  # the pretrained parts, our correction instead of the 3D-CNN
-            parts, h = models["HDU+BVU+PU+GU"]
+        if on and FULL in models:  # the pretrained parts, our correction instead of the 3D-CNN
+            parts, h = models[FULL]
             models[row] = ({**parts, "corrector": None},
                            {**h, "corrector": kind, "correct_gap": register_gap, "corrector_kwargs": kwargs})
     if ceiling and egomotion == "measured":
@@ -236,14 +238,18 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
     if shown:
         ts = sorted({t for t, _ in shown})
         names = ["GT"] + [m for m in ROW_ORDER if any((t, m) in shown for t in ts)]
-        fig = new_figure(2.6 * len(ts), 2.6 * len(names))
+        fig = new_figure(2.6 * len(ts), 3.0 * len(names))
+        # each panel's two-line title sits above its own image; the figure title just above the first row
+        fig.subplots_adjust(hspace=0.45, top=1.0 - 0.8 / fig.get_figheight())
+        fig.suptitle("Figure 6b / Table I: egocentric global maps of the first test route (GT: seen by t)",
+                     fontsize=9)
         for i, name in enumerate(names):
             for j, t in enumerate(ts):
                 ax = fig.add_subplot(len(names), len(ts), i * len(ts) + j + 1)
                 if (t, name) in shown:
                     ax.imshow(shown[(t, name)], cmap="gray", vmin=0, vmax=1)
                 ax.set_title(f"{name}\nt={t}" if (t, name) in shown else f"{name}\nt={t}: t > capacity",
-                             fontsize=8), ax.axis("off")
+                             fontsize=8, pad=3), ax.axis("off")
         save_figure(fig, out_dir, "fig6b_global_maps", loggers)
     status.done(f"done, {len(rows)} rows")
     return {"table": rows, "columns": COLUMNS}

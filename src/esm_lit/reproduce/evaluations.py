@@ -1,5 +1,6 @@
-"""Evaluation stages of ``esm-lit reproduce``: Figures 4, 5 (mazes, indoor), 6 and Table I, each an
-``esm-lit evaluate`` command over the checkpoints of the training stages (see evaluation/cli.py)."""
+"""Evaluation stages of ``esm-lit reproduce``: Figures 4, 5 (mazes, indoor), 6, Table I and the video of a map
+being built (one test route through the fine-tuned ESMN), each an ``esm-lit evaluate`` command over the
+checkpoints of the training stages (see evaluation/cli.py)."""
 from __future__ import annotations
 
 from typing import Callable
@@ -37,5 +38,12 @@ def eval_stages() -> list[Stage]:
             f"corrector_ckpt={c.ckpt('pretrain_corrector')}",
             *c.ckpt_args(lstm_ckpt="train_lstm_direct", cnn3d_ckpt="train_cnn3d_direct",
                          esmn_ckpt="finetune_esmn")]),
+              needs=("train_bvu", "pretrain_pu", "pretrain_corrector")),
+        Stage("eval_video", "eval", _ev("video", lambda c: [
+            f"root={c.data / 'maze_long'}", f"esmn_ckpt={c.ckpt('finetune_esmn')}", "split=test", "episode=0"]),
+              needs=("finetune_esmn",)),
+        Stage("eval_planner", "eval", _ev("planner", lambda c: [
+            f"root={c.data / 'maze_long'}", f"bvu_ckpt={c.ckpt('train_bvu')}", f"pu_ckpt={c.ckpt('pretrain_pu')}",
+            f"corrector_ckpt={c.ckpt('pretrain_corrector')}", f"seed={c.seed}"]),
               needs=("train_bvu", "pretrain_pu", "pretrain_corrector")),
     ]

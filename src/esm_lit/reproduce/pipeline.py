@@ -73,6 +73,12 @@ def _run_stage(stage: Stage, ctx: Context) -> dict[str, Any]:
     return {"argv": ["esm-lit", *argv], "seconds": round(seconds, 1), "result": result, "status": "ok"}
 
 
+def stage_line(name: str, result: dict[str, Any]) -> str:
+    """The one line a finished stage prints: ``reproduce: stage train_bvu ok in 26 s`` (``failed in 3 s: <error>``)."""
+    line = f"reproduce: stage {name} {result.get('status')} in {float(result.get('seconds', 0.0)):.0f} s"
+    return line + (f": {result['error'].splitlines()[0][:200]}" if result.get("error") else "")
+
+
 def _checked(settings: ReproduceConfig) -> tuple[Path, list[str], list[str]]:
     """(the output folder, only, force); ValueError naming an unknown stage or an unwritable out_dir."""
     out = Path(settings.out_dir or f"runs/reproduce-{settings.name}").expanduser().resolve()
@@ -116,6 +122,7 @@ def run(argv: list[str]) -> tuple[Path, list[str]]:
         if missing:
             ctx.results[stage.name] = {"status": "skipped", "reason": f"needs {missing}", "seconds": 0.0}
             ctx.save()
+            print(f"reproduce: stage {stage.name} skipped (needs {missing})", flush=True)
             continue
         t0 = time.perf_counter()
         try:
@@ -129,6 +136,7 @@ def run(argv: list[str]) -> tuple[Path, list[str]]:
             ctx.results[stage.name] = {"status": "failed", "error": f"{type(e).__name__}: {e}",
                                        "argv": argv_tried, "seconds": round(time.perf_counter() - t0, 1)}
         ctx.save()
+        print(stage_line(stage.name, ctx.results[stage.name]), flush=True)
     ctx.results["_meta"]["last_run_seconds"] = round(time.perf_counter() - t_start, 1)
     ctx.save()
     report = write_report(ctx)

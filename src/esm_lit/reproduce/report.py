@@ -43,7 +43,7 @@ _SUMMARY: dict[str, tuple[tuple[tuple[str, str, str], ...], dict[str, str | None
     "fig5": ((("mse", "MSE", "min"), ("cor", "Cor", "max"), ("mi", "MI", "max")),
              {"BVU": "ESMN", "BiClassi": "BiClassi", "Chance": "Chance"}),
     "table1": ((("mse", "MSE", "min"), ("cor", "Cor", "max"), ("mi", "MI", "max")),
-               {"3D-CNN": "3D-CNN", "LSTM Direct": "LSTM Direct", "HDU+BVU": "HDU+BVU", "HDU+BVU+PU+GU": "ESMN"}),
+               {"3D-CNN": "3D-CNN", "LSTM Direct": "LSTM Direct", "HDU+BVU": "HDU+BVU", "ESMN": "ESMN"}),
     "fig6": ((("average_precision", "AP", "max"), ("precision_at_full_recall", "P@R=1", "max")),
              {"PU": "ESMN", "BoW": "BoW", "pixelwise": "Pixelwise"}),
 }
@@ -98,8 +98,8 @@ def _summary_rows(name: str, res: dict[str, Any]) -> list[list[Any]]:
             label, pkey = f"Figure 6c, {row[idx['matching']]} matching", "fig6"
         ours = [_num(row[idx[c]]) if c in idx else None for c, _, _ in metrics]
         base = model.split(" + ")[0]  # fig6: "PU + sequence" -> PU
-        if kind == "table1" and base.startswith("HDU+BVU+PU+GU"):
-            base = "HDU+BVU+PU+GU"
+        if kind == "table1" and base.startswith(("ESMN", "HDU+BVU+PU+GU")):  # our variants; the old name
+            base = "ESMN"
         pm = paper_model.get(base)
         paper = _paper_rows(pkey).get(pm) if pm else None
         ours_s = " / ".join("n/a" if v is None else f"{v:.3f}" for v in ours)
@@ -167,7 +167,8 @@ def sweeps_section(ctx: Context) -> list[str]:
                 text[0] = f"**{text[0].lstrip('#').strip()}**"
             lines += ["\n".join(text), ""]
         if png.is_file():
-            lines += [f"![{name}]({os.path.relpath(png, ctx.out)})", ""]
+            lines += [f"![{name}]({os.path.relpath(png, ctx.out)})", figure_caption(png, f"sweep_{name}", v, ctx.out),
+                      ""]
     return lines
 
 
@@ -201,6 +202,48 @@ def _artifacts(run_dir: Path) -> tuple[list[Path], list[Path]]:
     return pngs, mds
 
 
+#: (file-name pattern, what the figure shows); {g}: the world group of a Figure 5 file
+_CAPTIONS: tuple[tuple[str, str], ...] = (
+    (r"fig4", "Figure 4: local maps of one maze test window, every 4th step. Rows, top to bottom: the camera frame, "
+              "the GT (what was seen so far), the BVU's predicted map; the arrow is the agent."),
+    (r"fig5_(?P<g>.+)_same_step", "Figure 5 ({g}), same-step variant (ours, not in the paper): MSE, correlation "
+                                  "and MI of each model's local map against the GT of that same step t."),
+    (r"fig5_(?P<g>.+)_extra", "Figure 5 ({g}), extra metrics (ours): binned MI, free-space IoU and F1 of each "
+                              "model's local map against the GT at t = 32."),
+    (r"fig5_(?P<g>.+)", "Figure 5 ({g}): local-map quality over the 32 steps of each test window, MSE, correlation "
+                        "and MI against the GT at t = 32 (the paper's protocol); chance dashed."),
+    (r"fig6a_examples_sequence", "Figure 6a (sequences): the best-scoring PU sequence matches; rows: anchor view, "
+                                 "recalled view, both positions on the GT map (red anchor, yellow recalled)."),
+    (r"fig6a_examples", "Figure 6a: the best-scoring PU loop closures; rows: anchor view, recalled view, both "
+                        "positions on the GT map (red anchor, yellow recalled), score and TP/FP."),
+    (r"fig6c_pr", "Figure 6c: precision-recall of loop-closure detection, single views (left) and view "
+                  "sequences (right), one curve per method with its AP."),
+    (r"fig6b_global_maps", "Figure 6b / Table I: egocentric global maps of the first test route at each t, "
+                           "the GT (what was seen by t) first, then one row per Table I model."),
+    (r"planner_paths", "The map put to use (ours): plans on the first test route, drawn over its GT map (white = "
+                       "free), one panel per model; green: the model's plan executed safely, red: it crosses a GT "
+                       "wall, blue dashed: the plan on the GT map, orange x: the goal, white dot: the agent."),
+    (r"lambda", "λ search: the validation objective of each train_bvu job against λ."),
+    (r"masks", "Loop-closure mask search: the objective of each (radius, recent-visit window) job."),
+    (r"esmn_video_(?P<g>first|last)", "The {g} frame of the video above: camera, local map, global map with the "
+                                      "estimated (red) and true (green) trajectories."),
+)
+
+
+def figure_caption(png: Path, stage: str, v: dict[str, Any], root: Path) -> str:
+    """One line under a figure: what it shows, then the stage and command that wrote it, and the file."""
+    what = f"{png.stem}."
+    for pattern, text in _CAPTIONS:
+        m = re.fullmatch(pattern, png.stem)
+        if m:
+            what = text.format(**m.groupdict())
+            break
+    argv = [a for a in v.get("argv", []) if "=" not in a]  # the command without its key=value arguments
+    cmd = f", `{' '.join(argv)} …`" if argv else ""
+    rel = os.path.relpath(png, root)
+    return f"*{what} Source: stage {stage}{cmd} (full command under Stages); file {rel}.*"
+
+
 def build_markdown(ctx: Context) -> str:
     import torch  # only for its version and CUDA; lazy so that `esm-lit reproduce --help` starts fast
 
@@ -229,6 +272,8 @@ def build_markdown(ctx: Context) -> str:
             continue
         res = v.get("result", {})
         lines += [f"## {name[len('eval_'):]}: {res.get('title', name)}", ""]
+        lines += video_section(ctx) if name == "eval_video" else []
+        lines += planner_section(ctx) if name == "eval_planner" else []
         key = name[len("eval_"):]
         for pkey, ref in PAPER_NUMBERS.items():
             if pkey == key or pkey.startswith(key + "_"):
@@ -244,7 +289,7 @@ def build_markdown(ctx: Context) -> str:
                       md.read_text().strip(), ""]
         for png in pngs:
             rel = os.path.relpath(png, ctx.out)
-            lines += [f"![{png.stem}]({rel})", ""]
+            lines += [f"![{png.stem}]({rel})", figure_caption(png, name, v, ctx.out), ""]
     lines += sweeps_section(ctx)
     return "\n".join(lines) + "\n"
 
@@ -252,19 +297,25 @@ def build_markdown(ctx: Context) -> str:
 _IMG = re.compile(r"!\[([^\]]*)\]\(([^)]+)\)")
 _CODE = re.compile(r"`([^`]+)`")
 _BOLD = re.compile(r"\*\*([^*]+)\*\*")
+_CAPTION = re.compile(r"\*([^*].*[^*])\*")
+_LINK = re.compile(r"(?<!!)\[([^\]]+)\]\(([^)\s]+)\)")
 
 
 def _inline(s: str) -> str:
     s = html.escape(s)
     s = _CODE.sub(r"<code>\1</code>", s)
+    s = _LINK.sub(r"<a href='\2'>\1</a>", s)  # [text](path): the video section's MP4 link
     return _BOLD.sub(r"<b>\1</b>", s)
 
 
 def markdown_to_html(md: str, title: str) -> str:
     """The subset of Markdown the report uses: headers, tables, images, lists, inline code and bold."""
     out = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>"
-           "body{font-family:sans-serif;max-width:1200px;margin:2em auto}table{border-collapse:collapse;margin:1em 0}"
-           "td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}img{max-width:100%}code{font-size:12px}"
+           "body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}"
+           "table{border-collapse:collapse;margin:1em 0;max-width:100%}"  # long cells wrap, the table fits the page
+           "td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px;overflow-wrap:break-word}"
+           "td b{color:#a00}img{max-width:100%}code{font-size:12px;overflow-wrap:anywhere}"
+           ".caption{font-size:13px;color:#333;margin-top:0;max-width:60em}"
            "</style></head><body>"]
     table: list[list[str]] = []
 
@@ -286,8 +337,11 @@ def markdown_to_html(md: str, title: str) -> str:
             continue
         flush()
         m = _IMG.fullmatch(s)
+        c = _CAPTION.fullmatch(s)
         if m:
             out.append(f"<p><img alt='{html.escape(m.group(1))}' src='{html.escape(m.group(2))}'></p>")
+        elif c:  # a figure's caption: one italic line under its image
+            out.append(f"<p class='caption'><i>{_inline(c.group(1))}</i></p>")
         elif s.startswith("#"):
             level = len(s) - len(s.lstrip("#"))
             out.append(f"<h{level}>{_inline(s[level:].strip())}</h{level}>")
@@ -298,6 +352,41 @@ def markdown_to_html(md: str, title: str) -> str:
     flush()
     out.append("</body></html>")
     return "\n".join(out)
+
+
+def video_section(ctx: Context) -> list[str]:
+    """Stage eval_video's part of the report: its table, the GIF inline and the MP4 linked, with a caption; [] when
+    the stage has not run or left no GIF."""
+    v = ctx.results.get("eval_video", {})
+    res = v.get("result", {})
+    run_dir = Path(res.get("run_dir", ""))
+    gif, mp4 = run_dir / "esmn_video.gif", run_dir / "esmn_video.mp4"
+    if v.get("status") != "ok" or not res.get("run_dir") or not gif.is_file():
+        return []
+    lines = [_md_table(res["columns"], res["table"]), ""] if res.get("columns") and res.get("table") else []
+    link = f" MP4: [{mp4.name}]({os.path.relpath(mp4, ctx.out)})." if mp4.is_file() else ""
+    argv = [a for a in v.get("argv", []) if "=" not in a]
+    return lines + [f"![esmn_video]({os.path.relpath(gif, ctx.out)})",
+                    "*A map being built: one test route streamed through the fine-tuned ESMN (ESMNStream), one frame "
+                    "per step. Panels, left to right: the camera frame, the local map (white = free), the global map "
+                    "in the agent's current frame (forward up) with the estimated trajectory (red) and the true one "
+                    "(green); a yellow border and circle flash for a few steps after a loop closure. Source: stage "
+                    f"eval_video, `{' '.join(argv)} …`; file {os.path.relpath(gif, ctx.out)}.{link}*", ""]
+
+
+def planner_section(ctx: Context) -> list[str]:
+    """Stage eval_planner's part of the report: what its table measures (the table planner.md and the figure
+    planner_paths.png follow, as for every evaluation); [] when the stage has not run."""
+    v = ctx.results.get("eval_planner", {})
+    if v.get("status") != "ok":
+        return []
+    return ["The paper's future work, the map put to use (ours; no paper number): on each Table I test route, the "
+            "final global map of HDU+BVU and of ESMN is thresholded at 0.5 and eroded by the agent's radius; "
+            "Dijkstra (8-connected) plans from the current pose to goals drawn in the explored free space, and each "
+            "plan is executed on the GT map. *success_rate*: the plan reaches the goal without coming within the "
+            "agent's radius of a GT wall; *planned*: a plan was found on the predicted map; *path_length_ratio*: "
+            "predicted-map plan length / GT-map plan length, over the successes (1 = as short as planning on the "
+            "true map).", ""]
 
 
 def write_report(ctx: Context) -> Path:

@@ -1,6 +1,6 @@
 """The stages of ``esm-lit reproduce``, in order: generate the datasets -> pretrain the BVU mapper, the BiClassi
 baseline, the PU and the corrector -> train the recurrent BVU -> assemble and fine-tune ESMN and the direct
-baselines -> evaluate Figures 4, 5, 6 and Table I (reproduce/evaluations.py) -> the λ and loop-closure mask sweeps
+baselines -> evaluate Figures 4, 5, 6, Table I and the video (reproduce/evaluations.py) -> the λ and loop-closure mask sweeps
 (reproduce/sweeps.py). Each stage's argv is a real ``esm-lit`` command built from the preset."""
 from __future__ import annotations
 
