@@ -15,8 +15,8 @@
   and marks the matched earlier position on the global map (yellow circle).
 
 Returns {"columns", "table": [[episode id, steps, loop closures, final position error m]], "mp4", "gif", "pngs",
-"loop_closure_steps": [0-based steps]}. The last frame's PNG is logged as ``esmn_video`` (the loggers take image
-files; the video itself is not logged).
+"loop_closure_steps": [0-based steps]}. The last frame's PNG is logged as ``esmn_video`` (W&B, TensorBoard and
+CSV take image files; the video itself is not logged).
 """
 from __future__ import annotations
 
