@@ -75,7 +75,7 @@ def test_trajectories_start_where_geometry_puts_the_start_pose(made):
 
     img = np.asarray(Image.open(made["out"] / "esmn_video_last.png").convert("RGB"))
     last = made["steps"][-1]
-    g = last["global"].shape[-1]
+    g = video.view_cells(last["global"].shape[-1], made["cell"])  # the centred window the video shows
     uv = agent_to_map(world_to_agent(last["pose"], made["ep"]["pose"][0, :2]), g, made["cell"])
     r0, c0 = video.panel_origin(2)
     r, c = int(r0 + uv[0] * video.PANEL / g), int(c0 + uv[1] * video.PANEL / g)

@@ -54,6 +54,17 @@ def panel_origin(i: int) -> tuple[int, int]:
     return BORDER + HEADER, BORDER + i * (PANEL + BORDER)
 
 
+#: metres of the global map the video shows around the agent (the memory spans far more than a route explores)
+GLOBAL_VIEW_M = 30.0
+
+
+def view_cells(size: int, cell: float) -> int:
+    """Side (cells) of the centred window of a ``size``-cell global map the video shows: ``GLOBAL_VIEW_M`` metres,
+    at most the whole map, with the parity of ``size`` (so the window stays centred on the agent)."""
+    n = min(int(size), max(1, int(round(GLOBAL_VIEW_M / cell))))
+    return n - 1 if (size - n) % 2 else n
+
+
 def trajectory_pixels(pose_now, xy, map_shape: tuple[int, int], cell: float) -> np.ndarray:
     """World positions ``xy`` (T, 2) metres -> (T, 2) float (x = col, y = row) pixels of the global-map panel, the
     map being egocentric at ``pose_now`` (x, y, theta) with cells of ``cell`` metres and shape (H, W)."""
@@ -87,11 +98,15 @@ def render_frame(camera: np.ndarray, local, global_map, pose_now, est_xy: np.nda
     inner = img[BORDER:-BORDER, BORDER:-BORDER]
     inner[:] = BACKGROUND
     cam = cv2.resize(np.ascontiguousarray(camera[..., :3]), (PANEL, PANEL), interpolation=cv2.INTER_NEAREST)
-    glob = _gray_panel(global_map)
-    _polyline(glob, trajectory_pixels(pose_now, true_xy, global_map.shape[-2:], cell), TRUE_COLOUR)
-    _polyline(glob, trajectory_pixels(pose_now, est_xy, global_map.shape[-2:], cell), EST_COLOUR)
+    size = global_map.shape[-1]
+    n = view_cells(size, cell)
+    o = (size - n) // 2
+    view = global_map[..., o:o + n, o:o + n]
+    glob = _gray_panel(view)
+    _polyline(glob, trajectory_pixels(pose_now, true_xy, (n, n), cell), TRUE_COLOUR)
+    _polyline(glob, trajectory_pixels(pose_now, est_xy, (n, n), cell), EST_COLOUR)
     if match_xy is not None:
-        px = trajectory_pixels(pose_now, np.asarray(match_xy)[None], global_map.shape[-2:], cell)[0]
+        px = trajectory_pixels(pose_now, np.asarray(match_xy)[None], (n, n), cell)[0]
         cv2.circle(glob, (int(round(px[0])), int(round(px[1]))), 6, FLASH, 2)
     titles = (f"camera t={t + 1}", "local map", "global: est red, true green" + (" LOOP" if flash else ""))
     for i, (panel, title) in enumerate(zip((cam, _gray_panel(local), glob), titles)):
