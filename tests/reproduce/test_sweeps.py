@@ -180,6 +180,7 @@ def test_report_lists_every_result_with_the_paper_beside_it_and_both_sweeps(tmp_
            "meets or beats |" in glance
     assert "| Chance | 0.320 / 0.000 / 0.800 | 0.321 / -0.000 / 0.713 (Chance) | reference |" in glance
     assert "0.050 / 0.900" not in glance  # the t = 1 row is not Figure 5's result
+    assert "- **indoor**: chance's MI (0.800 bits) is above the BVU's (0.740) at t = 32" in glance
     assert "| Table I, t = 448 | ESMN + pose graph (ours) | 0.030 / 0.740 / 0.400 | 0.040 / 0.810 / 0.360 " \
            "(ESMN) | **falls short**: Cor |" in glance
     assert "| Table I, t = 1580 | 3D-CNN | 0.200 / 0.100 / 0.000 | — (3D-CNN) | no paper number |" in glance

@@ -120,6 +120,26 @@ def _summary_rows(name: str, res: dict[str, Any]) -> list[list[Any]]:
     return out
 
 
+def chance_notes(ctx: Context) -> list[str]:
+    """A line for each Figure 5 group where chance's MI at t = 32 is above the BVU's (a result that falls short
+    even of the chance baseline says so in words, not only in the table)."""
+    notes = []
+    for st in pipeline_stages():
+        v = ctx.results.get(st.name) or {}
+        res = v.get("result") or {}
+        if not st.name.startswith("eval_fig5") or v.get("status") != "ok" or not res.get("columns"):
+            continue
+        idx = {c: i for i, c in enumerate(res["columns"])}
+        if not {"model", "t", "mi"} <= set(idx):
+            continue
+        mi = {str(r[idx["model"]]): _num(r[idx["mi"]]) for r in res.get("table") or [] if int(r[idx["t"]]) == 32}
+        if mi.get("BVU") is not None and mi.get("Chance") is not None and mi["Chance"] > mi["BVU"]:
+            notes.append(f"- **{st.name.split('_', 2)[2]}**: chance's MI ({mi['Chance']:.3f} bits) is above the "
+                         f"BVU's ({mi['BVU']:.3f}) at t = 32: on MI the BVU falls short of chance here, not only of "
+                         f"the paper.")
+    return ["Figure 5 below chance:", "", *notes, ""] if notes else []
+
+
 def results_summary(ctx: Context) -> list[str]:
     """The "Results at a glance" section: every evaluation and sweep stage, produced or not, one row per model."""
     rows: list[list[Any]] = []
@@ -142,7 +162,7 @@ def results_summary(ctx: Context) -> list[str]:
     return ["## Results at a glance", "",
             "Every result this run produced, ours beside the paper's; **falls short** names each metric where ours "
             "is worse (lower is better for MSE, higher for the rest). Fig. 6's paper numbers are AUC-PR / P@R=1 of "
-            "the authors' protocol (world 16).", "", _md_table(header, rows), ""]
+            "the authors' protocol (world 16).", "", _md_table(header, rows), "", *chance_notes(ctx)]
 
 
 def sweeps_section(ctx: Context) -> list[str]:
