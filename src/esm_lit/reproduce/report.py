@@ -334,6 +334,7 @@ def markdown_to_html(md: str, title: str) -> str:
            "body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}"
            "table{border-collapse:collapse;margin:1em 0;max-width:100%}"  # long cells wrap, the table fits the page
            "td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px;overflow-wrap:break-word}"
+           "th{overflow-wrap:anywhere}"  # long column names (authors_precision_at_full_recall) break too
            "td b{color:#a00}img{max-width:100%}code{font-size:12px;overflow-wrap:anywhere}"
            ".caption{font-size:13px;color:#333;margin-top:0;max-width:60em}"
            "</style></head><body>"]
