@@ -18,7 +18,7 @@ from typing import List, Optional
 from hydra.core.config_store import ConfigStore
 
 from esm_lit.atomic import write_text_atomic
-from esm_lit.run.hydra_app import compose_checked, composed_yaml, settings_of
+from esm_lit.run.hydra_app import compose_checked, composed_yaml, settings_of, without_help
 
 #: section name -> module. Add a section by adding a module with ``run(args)`` and listing it here.
 SECTIONS: dict[str, str] = {
@@ -57,15 +57,16 @@ def bench_config(argv: list[str]) -> BenchConfig:
 
 def _help(argv: list[str]) -> str:
     register_bench_schema()
-    text = composed_yaml(lambda: compose_checked("bench", [a for a in argv if a not in ("-h", "--help")]))
+    text = composed_yaml(lambda: compose_checked("bench", argv))
     return (f"usage: esm-lit bench [sections=[{','.join(SECTIONS)}]] [json=PATH] [quick=true]\n\n"
             f"sections: {', '.join(SECTIONS)}\n\n{__doc__.strip()}\n\n"
             f"conf/bench.yaml, schema esm_lit.bench.BenchConfig; the composed config:\n\n{text}")
 
 
 def main(argv: list[str]) -> int:
-    if any(a in ("-h", "--help") for a in argv):
-        print(_help(argv))
+    wants_help, rest = without_help(argv)
+    if wants_help:
+        print(_help(rest))
         return 0
     try:
         args = bench_config(argv)

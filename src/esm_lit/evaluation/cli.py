@@ -30,12 +30,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from esm_lit.atomic import write_text_atomic
 from esm_lit.config import conf_dir
 from esm_lit.evaluation.configs import EVALUATIONS, register_evaluate_schemas, run_kwargs
-from esm_lit.run.hydra_app import compose_checked, settings_of
+from esm_lit.run.hydra_app import compose_checked, composed_yaml, settings_of, without_help
 
 
 def _usage() -> str:
@@ -121,10 +121,7 @@ def run_evaluation(name: str, kwargs: dict[str, Any], logger: str = "wandb") -> 
 
 
 def _help(name: str, overrides: list[str]) -> str:
-    try:
-        text = OmegaConf.to_yaml(compose(name, overrides))
-    except ValueError as e:
-        text = f"(could not compose: {e})\n"
+    text = composed_yaml(lambda: compose(name, overrides))
     module = importlib.import_module(f"esm_lit.evaluation.{name}")
     schema = EVALUATIONS[name][0]
     return (f"usage: esm-lit evaluate {name} key=value ...   (??? = required)\n\n"
@@ -157,8 +154,9 @@ def main(argv: list[str]) -> int:
     if name not in EVALUATIONS:
         print(f"esm-lit evaluate: unknown evaluation {name!r}; choose one of {list(EVALUATIONS)}", file=sys.stderr)
         return 2
-    if any(a in ("-h", "--help") for a in rest):
-        print(_help(name, [a for a in rest if a not in ("-h", "--help")]))
+    wants_help, plain = without_help(rest)
+    if wants_help:
+        print(_help(name, plain))
         return 0
     try:
         kwargs, logger = parse_kwargs(name, rest)

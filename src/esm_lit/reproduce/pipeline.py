@@ -25,7 +25,7 @@ from typing import Any
 
 
 from esm_lit.cli import main as cli_main
-from esm_lit.run.hydra_app import composed_yaml
+from esm_lit.run.hydra_app import composed_yaml, without_help
 from esm_lit.reproduce.config import (ReproduceConfig, compose_reproduce, preset_names, reproduce_config,
                                      split_preset)
 from esm_lit.reproduce.context import Context, Stage
@@ -146,7 +146,7 @@ def run(argv: list[str]) -> tuple[Path, list[str]]:
 
 
 def _help(argv: list[str]) -> str:
-    preset, overrides = split_preset([a for a in argv if a not in ("-h", "--help")])
+    preset, overrides = split_preset(argv)
     text = composed_yaml(lambda: compose_reproduce(preset, overrides))
     return (f"{__doc__.strip()}\n\nstages: {', '.join(s.name for s in stages())}\n\n"
             f"conf/reproduce/{preset}.yaml (presets: {', '.join(preset_names())}), schema "
@@ -154,8 +154,9 @@ def _help(argv: list[str]) -> str:
 
 
 def main(argv: list[str]) -> int:
-    if any(a in ("-h", "--help") for a in argv):
-        print(_help(argv))
+    wants_help, rest = without_help(argv)
+    if wants_help:
+        print(_help(rest))
         return 0
     try:
         _, failed = run(argv)

@@ -230,6 +230,14 @@ def schema_node(schema: type) -> DictConfig:
     return node
 
 
+HELP_FLAGS = ("-h", "--help")
+
+
+def without_help(argv: list[str]) -> tuple[bool, list[str]]:
+    """(whether ``argv`` asks for help, the other arguments): the subcommands' one way to read ``-h``/``--help``."""
+    return any(a in HELP_FLAGS for a in argv), [a for a in argv if a not in HELP_FLAGS]
+
+
 def composed_yaml(compose: Callable[[], DictConfig]) -> str:
     """For ``--help``: the YAML of the config ``compose()`` builds, or why it could not be composed."""
     try:
