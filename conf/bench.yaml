@@ -3,3 +3,4 @@
 defaults:
   - bench_schema
   - _self_
+long_steps: null  # steps of the inference section's long stream (null: 100,000; quick=true: 5,000)

@@ -36,6 +36,8 @@ def test_sections_json_and_quick_are_key_value_settings(fake_section, tmp_path, 
     (["quick=maybe"], "quick: Value 'maybe' is not a valid bool"),
     (["sim"], "'sim': settings are key=value: sections=[sim,train] json=PATH quick=true"),
     (["--json", "x.json"], "'--json': settings are key=value"),
+    (["long_steps=1"], "long_steps=1: the long stream needs an integer >= 2 steps"),
+    (["long_steps=many"], "long_steps"),
 ])
 def test_a_bad_setting_is_refused_by_name_in_one_line(argv, message, capsys):
     assert main(["bench", *argv]) == 2
@@ -75,3 +77,9 @@ def test_train_bench_bare_loop_raises_no_requires_grad_warning(monkeypatch):
         warnings.simplefilter("error")
         seconds, steps = train._bare(train._batches(2))
     assert steps == 8 // train.K and seconds > 0
+
+
+def test_long_steps_sets_the_long_stream_length():
+    """``long_steps=N`` is a typed setting; None leaves the length to ``quick``."""
+    assert bench.bench_config(["long_steps=20000"]).long_steps == 20000
+    assert bench.bench_config(["quick=true"]).long_steps is None

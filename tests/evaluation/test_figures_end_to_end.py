@@ -5,6 +5,7 @@ import csv
 import json
 import re
 
+import numpy as np
 import pytest
 import torch
 
@@ -60,6 +61,27 @@ def test_fig5_fig6_table1(dataset, tmp_path, capsys):
         assert (tmp_path / "f6" / name).is_file(), name
     rows = list(csv.DictReader(open(tmp_path / "f6" / "fig6_table.csv")))
     assert all(0.0 <= float(r["average_precision"]) <= 1.0 for r in rows)
+    # both label conventions, Recall@k beside AP, and the pose-oracle ceiling
+    col = {c: i for i, c in enumerate(out6["columns"])}
+    assert [r[0] for r in out6["view_overlap_table"]] == [r[0] for r in out6["table"]]
+    for hf, vo in zip(out6["table"], out6["view_overlap_table"]):
+        assert vo[col["n_with_match"]] <= hf[col["n_with_match"]] and vo[col["n_frames"]] == hf[col["n_frames"]]
+        assert 0.0 <= hf[col["recall@1"]] <= hf[col["recall@5"]] <= 1.0
+    for r in (out6["table"][0], out6["view_overlap_table"][0]):  # PU: Recall@1 counts the correct best matches
+        assert r[col["recall@1"]] * r[col["n_with_match"]] == pytest.approx(r[col["n_positive"]])
+    oracle0 = [r for r in out6["ceiling_table"] if r[:2] == ["heading_free", "pose oracle c=0"]][0]
+    assert oracle0[1 + col["recall@1"]] == 1.0 and oracle0[1 + col["average_precision"]] == 1.0
+    assert {"view_overlap/pu/recall@1", "heading_free/bow/average_precision", "view_overlap/chance/recall@5",
+            "heading_free/ceiling/view_based_recall"} <= set(out6["metrics"])
+    for name in ("fig6_view_overlap_table.md", "fig6_ceiling.md"):
+        assert (tmp_path / "f6" / name).is_file(), name
+    assert cli(["evaluate", "fig6", f"root={dataset}", f"out_dir={tmp_path / 'f6cli'}", "methods=[chance]",
+                "sequence_length=1", "recent_window=40", "logger=none"]) == 0
+    res6 = json.loads((tmp_path / "f6cli" / "result.json").read_text())
+    assert [r[0] for r in res6["view_overlap_table"]] == ["chance"] and res6["ceiling_columns"][0] == "labels"
+    assert set(res6["metrics"]) == {f"{c}/chance/{m}" for c in ("heading_free", "view_overlap") for m in
+                                    ("average_precision", "precision_at_full_recall", "recall@1", "recall@5")} | {
+        "heading_free/ceiling/view_based_recall"}
     auth = fig6.run(dataset, tmp_path / "f6a", pu_ckpt=pu, recent_window=40, bow_words=32, sequence_length=1,
                     vocab_path=tmp_path / "f6" / "vocab.npz", protocol="authors")
     n_all = sum(len(read_episode(d, names=["pose"])["pose"]) for d in fig6.digit_episodes(dataset, "test"))
@@ -88,3 +110,7 @@ def test_fig5_fig6_table1(dataset, tmp_path, capsys):
     assert capped[0][2] == 1 and capped[1][2] == 0 and "t > model's capacity (46 steps)" in capped[1][-1]
     assert all(0.0 <= r[3] for r in out1["table"] if r[2])
     assert (tmp_path / "t1" / "fig6b_global_maps.png").is_file()
+    for r in out1["table"]:  # the per-route rows average to the table's (the spread pools them over routes)
+        routes = [p[3:] for p in out1["per_route_table"] if (p[0], p[1]) == (r[0], r[1])]
+        assert len(routes) == r[2]
+        assert not routes or np.allclose(np.nanmean(np.asarray(routes, float), 0), r[3:6], equal_nan=True)

@@ -77,13 +77,13 @@ def _frames(seed: int = 2) -> list[torch.Tensor]:
     return [HOME if t in (0, len(ROUTE) - 1) else blank[t] for t in range(len(ROUTE))]
 
 
-def _core(kind: str) -> ESMNCore:
+def _core(kind: str, redraw: str = "submaps") -> ESMNCore:
     bvu = BVU(FrameIsTheMap(), GatedMerge(), map_extent=EXTENT, map_size=32)
     det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=3.0, recent_window=40, alpha=0.9)
     correction = {"none": NoCorrection, "register": lambda: RegistrationCorrection(ViewRegistration(EXTENT,
                                                                                                     fraction=1.0)),
                   "posegraph": lambda: PoseGraphCorrection(ViewRegistration(EXTENT, fraction=1.0),
-                                                           PoseGraph(every=4))}[kind]()
+                                                           PoseGraph(every=4), redraw=redraw)}[kind]()
     return ESMNCore(bvu, FrameCode(), build_memory("world", 100, EXTENT / 32, 8, False, map_channels=2), det,
                     correction, store_embeddings=False)
 
@@ -108,14 +108,15 @@ def test_the_core_corrects_its_pose_on_a_loop_closure():
     dead = G.integrate(np.array(BIASED))
     far = 70  # on the way back
     e_dead, e_graph = (np.hypot(*G.relative(truth[far], p[far])[:2]) for p in (dead,
-                                                                                np.asarray(core.correction.poses)))
+                                                                                core.correction.graph.poses()))
     assert e_graph < 0.5 * e_dead
 
 
 def test_the_pose_graph_redraw_is_the_map_drawn_on_those_poses():
-    """Redrawing the memory on a trajectory equals running the BVU and memory along it from the start."""
+    """Redrawing the memory on a trajectory (the replay oracle) equals running the BVU and memory along it from the
+    start."""
     frames, truth = _frames(), G.integrate(np.array(ROUTE))
-    core = _core("posegraph")
+    core = _core("posegraph", redraw="replay")
     core.reset()
     for frame, d in zip(frames[:-1], BIASED[:-1]):  # no loop closure yet: the map is drawn on the biased poses
         core.step(frame, torch.tensor(d, dtype=torch.float32)[None])
@@ -137,3 +138,77 @@ def test_posegraph_needs_registration_and_a_world_memory():
     with pytest.raises(ValueError, match="world-frame memory"):
         ESMNCore(bvu, FrameCode(), build_memory("egocentric", 100, EXTENT / 32, 8, False, map_channels=2), None,
                  PoseGraphCorrection(ViewRegistration(EXTENT), PoseGraph()))
+
+
+def _offset_case(rng, seed):
+    """A synthetic view, the view of the same place from a known pose and an HDU pose off by a known rigid
+    offset (within the search range)."""
+    ref = _view(seed)
+    truth = np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), np.radians(rng.uniform(-10, 10))])
+    cur = G.warp_map(ref[None], truth[None], EXTENT)[0]
+    eps = np.array([rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), np.radians(rng.uniform(-25, 25))])
+    return ref, cur, G.compose(truth, G.invert(eps)), truth
+
+
+def test_chunking_keeps_the_grid_result():
+    """The candidates scored in chunks give the grid's scores and answer (one chunk of every candidate)."""
+    rng = np.random.default_rng(3)
+    whole, chunked = ViewRegistration(EXTENT, chunk=10 ** 6), ViewRegistration(EXTENT, chunk=1000)
+    for seed in range(2):
+        ref, cur, hdu, _ = _offset_case(rng, seed)
+        rel = G.compose(hdu[None], whole.eps)
+        torch.testing.assert_close(chunked._scores(ref[None], cur, rel), whole._scores(ref[None], cur, rel),
+                                   atol=1e-6, rtol=0)
+        a, b = whole(ref, cur, hdu), chunked(ref, cur, hdu)
+        assert a.accepted == b.accepted and abs(a.score - b.score) < 1e-6
+        np.testing.assert_array_equal(a.rel, b.rel)
+
+
+def _within_a_step(a, b, reg, steps: int = 1) -> bool:
+    """Whether poses a and b (3,) differ by at most ``steps`` grid steps of ``reg`` on each axis."""
+    d, step = G.relative(a, b), reg.eps[np.abs(reg.idx).sum(1) == 1]
+    shift, turn = np.abs(step[:, :2]).max(), np.abs(step[:, 2]).max()
+    return max(abs(d[0]), abs(d[1])) <= steps * shift * 1.01 and abs(d[2]) <= steps * turn * 1.01
+
+
+def test_coarse_to_fine_finds_the_grid_answer(seed=0):
+    """The full grid is the oracle: on random views with a known rigid offset (and on the cases above) the
+    coarse-to-fine search finds the grid's best candidate, or one within a grid step whose score is within 0.02,
+    with the same score before and the same accept decision; it scores far fewer candidates."""
+    rng = np.random.default_rng(seed)
+    grid = ViewRegistration(EXTENT, fraction=1.0)
+    c2f = ViewRegistration(EXTENT, fraction=1.0, search="coarse_to_fine")
+    assert len(c2f._coarse) + c2f.top_k * 5 * 3 * 3 < len(grid.eps) / 6
+    cases = [_offset_case(rng, 10 * seed + i) for i in range(8)]
+    truth = np.array([0.3, 0.1, np.radians(4.0)])
+    for true_eps in [(0.24, -0.48, np.radians(6.0)), (-0.72, 0.24, np.radians(-14.0))]:
+        cur = G.warp_map(_view()[None], truth[None], EXTENT)[0]
+        cases.append((_view(), cur, G.compose(truth, G.invert(np.asarray(true_eps))), truth))
+    same = 0
+    for ref, cur, hdu, tru in cases:
+        a, b = grid(ref, cur, hdu), c2f(ref, cur, hdu)
+        assert a.accepted == b.accepted and b.accepted
+        assert b.score_before == pytest.approx(a.score_before, abs=1e-6)
+        assert b.score <= a.score + 1e-6  # never better than the exhaustive search
+        same += bool(np.allclose(a.rel, b.rel))
+        assert np.allclose(a.rel, b.rel) or (_within_a_step(a.rel, b.rel, grid) and a.score - b.score < 0.02)
+        assert _within_a_step(tru, b.rel, grid, steps=2)  # the truth lies between grid candidates
+    assert same >= len(cases) - 1
+
+
+def test_coarse_to_fine_rejects_what_the_grid_rejects():
+    """Two unrelated views: neither search accepts at a threshold the grid's best does not reach."""
+    ref, cur = _view(5), torch.flip(_view(6), dims=[1])
+    grid = ViewRegistration(EXTENT)
+    a = grid(ref, cur, np.zeros(3))
+    kw = dict(min_score=min(1.0, a.score + 1e-3))
+    assert not ViewRegistration(EXTENT, **kw)(ref, cur, np.zeros(3)).accepted
+    assert not ViewRegistration(EXTENT, search="coarse_to_fine", **kw)(ref, cur, np.zeros(3)).accepted
+
+
+def test_bad_search_settings():
+    for kw, key in ((dict(search="pyramid"), "search"), (dict(top_k=0), "top_k"), (dict(coarse_turn=1.5),
+                                                                                      "coarse_turn"),
+                    (dict(chunk=0), "chunk")):
+        with pytest.raises(ValueError, match=key):
+            ViewRegistration(EXTENT, **kw)

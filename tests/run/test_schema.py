@@ -94,7 +94,7 @@ def test_runtime_defaults_and_checkpoint_key_maps_come_from_the_definitions():
     assert ESMNSystem.EVAL_SETTINGS == {"memory_size", "loop_closure", "radius_m", "recent_window", "alpha",
                                         "sequence_length", "sequence_step_m", "sequence_turn_m", "history",
                                         "history_every", "correct_size", "correct_gap", "egomotion", "write_window",
-                                        "label_radius_m"}
+                                        "label_radius_m", "place_cap"}
     assert tuple(CORRECTIONS) == CORRECTION_NAMES
 
 

@@ -3,7 +3,7 @@
 Sections are modules ``esm_lit.bench.<section>`` with ``run(settings) -> dict[str, float | str]`` (``settings``:
 :class:`BenchConfig`); each figure is named ``<section>.<figure>``. ``esm-lit bench`` runs every section,
 ``sections=[sim,train]`` a subset, ``json=PATH`` also writes the figures to a file, ``quick=true`` measures for
-less time (noisier). The key=value arguments are Hydra overrides of conf/bench.yaml, as for every ``esm-lit``
+less time (noisier), ``long_steps=N`` sets the length of the inference section's long stream (steps). The key=value arguments are Hydra overrides of conf/bench.yaml, as for every ``esm-lit``
 subcommand. Ratios are measured side by side in the same run.
 """
 from __future__ import annotations
@@ -36,6 +36,7 @@ class BenchConfig:
     sections: List[str] = field(default_factory=list)  # subset of SECTIONS ([]: every available one)
     json: Optional[str] = None             # also write the figures to this JSON file
     quick: bool = False                    # shorter measurements (noisier), for smoke tests
+    long_steps: Optional[int] = None       # steps of inference's long stream (None: 100,000; quick: 5,000)
 
 
 def register_bench_schema() -> None:
@@ -52,13 +53,15 @@ def bench_config(argv: list[str]) -> BenchConfig:
     unknown = [n for n in settings.sections if n not in SECTIONS]
     if unknown:
         raise ValueError(f"sections: unknown section(s) {unknown}; choose from {list(SECTIONS)}")
+    if settings.long_steps is not None and settings.long_steps < 2:
+        raise ValueError(f"long_steps={settings.long_steps}: the long stream needs an integer >= 2 steps")
     return settings
 
 
 def _help(argv: list[str]) -> str:
     register_bench_schema()
     text = composed_yaml(lambda: compose_checked("bench", argv))
-    return (f"usage: esm-lit bench [sections=[{','.join(SECTIONS)}]] [json=PATH] [quick=true]\n\n"
+    return (f"usage: esm-lit bench [sections=[{','.join(SECTIONS)}]] [json=PATH] [quick=true] [long_steps=N]\n\n"
             f"sections: {', '.join(SECTIONS)}\n\n{__doc__.strip()}\n\n"
             f"conf/bench.yaml, schema esm_lit.bench.BenchConfig; the composed config:\n\n{text}")
 

@@ -7,7 +7,11 @@ Figures, measured in the same run on the same frames and egomotion:
 * ``speedup`` = world / egocentric (target >= 100; world target >= 300 steps/s);
 * ``rss_mb_10k_steps``: resident memory (MB) of a fresh process after a 10,000-step world-memory episode
   (``quick=true``: 2,000 steps, reported as ``rss_mb_2000_steps``), the loop-closure store filling up; with
-  ``rss_mb_at_start`` (the same process before the first step).
+  ``rss_mb_at_start`` (the same process before the first step);
+* ``long_*``: a long stream (100,000 steps; ``quick=true``: 5,000; ``long_steps=N``: N) on a generated route with revisits, 15 %
+  egomotion noise, loop closure and ``corrector: posegraph``, in a fresh process (``bench/long_stream.py``):
+  ``long_steps_per_s``, ``long_step_time_ratio`` (last 10 % of steps / first 10 %), ``long_rss_growth_mb``,
+  ``long_rss_mb_per_explored_m2``, ``long_pose_graph_ms_per_step`` and the other parts' time per step.
 
 One torch thread (batch-1 streaming; also keeps the figures stable on a shared machine).
 
@@ -26,17 +30,12 @@ import time
 import numpy as np
 import torch
 
+from esm_lit.bench import long_stream
 from esm_lit.streaming import ESMNStream
 from esm_lit.runtime.parts import build_parts
 
-
-def _rss_mb() -> float:
-    """Resident set size of this process (MB), from /proc/self/status."""
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return float(line.split()[1]) / 1024.0
-    raise RuntimeError("/proc/self/status has no VmRSS line")
+#: steps of the long stream (``long_*`` figures), full and ``quick=true``
+LONG_STEPS, LONG_STEPS_QUICK = 100_000, 5_000
 
 
 def long_episode_rss(n_steps: int) -> dict[str, float]:
@@ -44,10 +43,10 @@ def long_episode_rss(n_steps: int) -> dict[str, float]:
     torch.set_num_threads(1)
     stream = _stream("world")
     frames, moves = _inputs(n_steps, seed=1)
-    before = _rss_mb()
+    before = long_stream.rss_mb()
     for t in range(n_steps):
         stream.step(frames[t % 16], moves[t])
-    return {"rss_mb_start": before, "rss_mb_end": _rss_mb(), "stored_places": float(len(stream.core.detector))}
+    return {"rss_mb_start": before, "rss_mb_end": long_stream.rss_mb(), "stored_places": float(len(stream.core.detector))}
 
 
 def _stream(memory: str) -> ESMNStream:
@@ -91,6 +90,9 @@ def run(args) -> dict[str, float | str]:
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     rss = json.loads(proc.stdout.strip().splitlines()[-1])
     key = "rss_mb_10k_steps" if n_long == 10_000 else f"rss_mb_{n_long}_steps"
-    return {"steps_per_s_egocentric": sps_ego, "steps_per_s_world": sps_world, "speedup": sps_world / sps_ego,
-            key: rss["rss_mb_end"], "rss_mb_at_start": rss["rss_mb_start"], "global_read_ms": global_ms,
-            "threads": 1.0}
+    out = {"steps_per_s_egocentric": sps_ego, "steps_per_s_world": sps_world, "speedup": sps_world / sps_ego,
+           key: rss["rss_mb_end"], "rss_mb_at_start": rss["rss_mb_start"], "global_read_ms": global_ms,
+           "threads": 1.0}
+    n = getattr(args, "long_steps", None)
+    out.update(long_stream.figures(n if n is not None else LONG_STEPS_QUICK if quick else LONG_STEPS))
+    return out

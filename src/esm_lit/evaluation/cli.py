@@ -5,7 +5,8 @@
 subcommand (``models.BVU=ckpt``, lists ``t_values=[64,160]``, dicts ``register_kwargs={max_iter:5}``). A misspelt
 key, a wrong type or a missing required key fails with the key's name (one line, exit 2) before any work starts.
 ``logger=wandb|csv|tensorboard|none`` (default wandb, offline) logs the figures and tables; files always land in
-``out_dir`` (PNG + CSV + Markdown) with ``result.json``.
+``out_dir`` (PNG + CSV + Markdown) with ``result.json`` (``table`` and ``columns``, any further ``<x>_table`` /
+``<x>_columns`` and a flat ``metrics`` dict the evaluation returns).
 
 Examples::
 
@@ -115,7 +116,8 @@ def run_evaluation(name: str, kwargs: dict[str, Any], logger: str = "wandb") -> 
             if exp is not None and hasattr(exp, "finish"):
                 exp.finish()
     out = {"task": f"evaluate {name}", "status": "ok", "title": EVALUATIONS[name][1], "run_dir": str(out_dir),
-           "columns": res.get("columns"), "table": _jsonable(res.get("table"))}
+           "columns": res.get("columns"), "table": _jsonable(res.get("table")),
+           **{k: _jsonable(v) for k, v in res.items() if k.endswith(("_table", "_columns")) or k == "metrics"}}
     write_text_atomic(out_dir / "result.json", json.dumps(out, indent=1))
     return out
 

@@ -28,7 +28,11 @@ out at the true pose (``targets.world_windows``): normalised MSE, correlation an
 ``gt="seen"`` (default) takes the GT of what the agent had seen in its first t steps (the episode's
 ``global_free_at``, written when the dataset sets ``dataset.maps.global_steps``; a t without one falls back to the
 whole episode's map and says so in the row's note); ``gt="episode"``: always the whole episode's map.
-Writes ``table1.csv/.md`` and ``fig6b_global_maps.png``. Returns {"table": rows}.
+Trajectory error (table1_trajectory.py): ATE and RPE per metre of each ESMN row, online and smoothed, beside dead
+reckoning, over the first t steps (``table1_trajectory.csv/.md``), and the first route's trajectories, loop edges
+and maps (``table1_trajectory.png``, the pose-graph row when it ran).
+Writes ``table1.csv/.md`` and ``fig6b_global_maps.png``. Returns {"table": rows, "columns", "per_route_table"
+(one row per route), "per_route_columns", "trajectory_table", "trajectory_columns"}.
 """
 from __future__ import annotations
 
@@ -41,6 +45,8 @@ import torch
 from data_modules.long_episodes import LongEpisodeDataModule
 from esm_lit.artifacts.files import new_figure, save_figure, write_table
 from esm_lit.evaluation._progress import Progress
+from esm_lit.evaluation import table1_trajectory as traj
+from esm_lit.geometry import integrate
 from esm_lit.metrics import map_correlation as _mc, map_mse as _mm, map_mutual_information as _mi
 from esm_lit.checkpoints import (bvu_from_checkpoint, corrector_from_checkpoint, esmn_parts_from_checkpoint,
                                  place_net_from_checkpoint, read_checkpoint, read_hparams, system_from_checkpoint)
@@ -51,6 +57,8 @@ from esm_lit.systems.global_baselines import CNN3DDirectSystem, LSTMDirectSystem
 from esm_lit.runtime.targets import seen_world_map, world_windows
 
 COLUMNS = ["t", "model", "n_episodes", "mse", "cor", "mi", "loop_closures", "note"]
+#: one row per (t, model, test route) in the result's ``per_route_table`` (the spread over routes and seeds)
+PER_ROUTE_COLUMNS = ["t", "model", "episode", "mse", "cor", "mi"]
 #: row order of the table (the paper's)
 #: row names: the paper's four, then our variants (marked "ours")
 MODEL_ORDER = ("3D-CNN", "LSTM Direct", "HDU+BVU", "ESMN")
@@ -180,6 +188,9 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
     gt_notes: dict[int, str] = {}
     per = {}  # (t, model) -> list of (mse, cor, mi, closures)
     shown = {}
+    errors = traj.TrajectoryTable()
+    drawn = next((m for m in (POSE_GRAPH, REGISTERED, FINE_TUNED, FULL) if m in models), None)  # the picture's row
+    route: dict[str, Any] = {}
     loader = dm.test_dataloader()
     try:
         n_episodes = len(loader) if max_episodes is None else min(len(loader), int(max_episodes))
@@ -190,6 +201,10 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
             break
         T = batch["frames"].shape[1]
         ts = sorted({min(int(t), T) for t in t_values})
+        gt_poses = batch["pose"][0].double().numpy()
+        dead = integrate(batch[delta_key][0].double().numpy(), start=gt_poses[0])  # the HDU's, as the core's
+        for t in ts:
+            errors.add(t, traj.DEAD_RECKONING, gt_poses, dead, note=f"{egomotion} egomotion integrated")
         gts = []
         for t in ts:
             src, note = gt_world_map(batch, t, gt)
@@ -212,8 +227,12 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
         for name, (parts, h) in models.items():
             core = build_core(parts, h)
             core.reset(batch["pose"][0, 0].double().numpy())
+            online = np.empty((T, 3))
             for t in range(1, T + 1):
-                core.step(batch["frames"][:, t - 1], batch["delta" if name == CEILING else delta_key][:, t - 1])
+                online[t - 1] = core.step(batch["frames"][:, t - 1],
+                                          batch["delta" if name == CEILING else delta_key][:, t - 1])["pose"]
+                if t in ts and parts.get("place_net") is not None:  # the ESMN rows: the trajectory error
+                    _trajectory_error(errors, t, name, h, core, gt_poses, online)
                 if t in ts:
                     g = core.global_map()[0]
                     gt = gts[ts.index(t)]
@@ -222,6 +241,9 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                     if e == 0:
                         shown[(t, name)], shown[(t, "GT")] = g.numpy(), gt.numpy()
                 status.heartbeat(name, t, T, "steps", detail=f"episode {e + 1}/{n_episodes or '?'}")
+            if e == 0 and name == drawn:
+                route.update(gt=gt_poses, dead=dead, online=online, smoothed=traj.smoothed_poses(core),
+                             edges=traj.loop_edges(core))
             status.report(name, e + 1, n_episodes, "episodes", detail=f"{T} steps")
     rows = []
     keys = sorted(set(per) | set(notes), key=lambda k: (k[0], ROW_ORDER.index(k[1])))
@@ -251,5 +273,25 @@ def run(root: str | Path, out_dir: str | Path, bvu_ckpt: str | Path, pu_ckpt: st
                 ax.set_title(f"{name}\nt={t}" if (t, name) in shown else f"{name}\nt={t}: t > capacity",
                              fontsize=8, pad=3), ax.axis("off")
         save_figure(fig, out_dir, "fig6b_global_maps", loggers)
+    trows = errors.rows(ROW_ORDER)
+    write_table(out_dir, "table1_trajectory", traj.COLUMNS, trows, loggers, title=traj.TITLE)
+    if route:
+        maps = [(t, shown[(t, "GT")], shown[(t, drawn)]) for t in sorted({t for t, _ in shown})
+                if (t, drawn) in shown and (t, "GT") in shown]
+        traj.trajectory_figure(out_dir, drawn, route["gt"], route["dead"], route["online"], route["smoothed"],
+                               *route["edges"], maps, loggers)
     status.done(f"done, {len(rows)} rows")
-    return {"table": rows, "columns": COLUMNS}
+    per_route = [[t, name, e, *v[:3]] for t, name in keys if (t, name) in per for e, v in enumerate(per[(t, name)])]
+    return {"table": rows, "columns": COLUMNS, "trajectory_table": trows, "trajectory_columns": traj.COLUMNS,
+            "per_route_table": per_route, "per_route_columns": PER_ROUTE_COLUMNS}
+
+
+def _trajectory_error(errors, t: int, name: str, h: dict, core, gt_poses: np.ndarray, online: np.ndarray) -> None:
+    """Add row ``name``'s first t steps to ``errors``: online, and smoothed from the pose graph (n/a otherwise)."""
+    smoothed = traj.smoothed_poses(core)
+    note = ""
+    if smoothed is None:
+        note = f"smoothed: n/a (corrector {h.get('corrector', 'none')} solves no trajectory)"
+    elif len(smoothed) < t:
+        smoothed, note = None, f"smoothed: n/a (the pose graph holds {len(smoothed)} of {t} steps)"
+    errors.add(t, name, gt_poses, online, None if smoothed is None else smoothed[:t], note)

@@ -25,15 +25,27 @@ from esm_lit.metrics.loop_closure_pr import (
     recall_at_full_precision,
     roc_auc,
 )
-from esm_lit.metrics.loop_closure_scores import admissible_pairs, loop_closure_labels, loop_closure_scores
+from esm_lit.metrics.loop_closure_recall import pooled_recall, recall_at_k, recall_at_k_hits
+from esm_lit.metrics.loop_closure_scores import (LABELS, admissible_pairs, loop_closure_labels, loop_closure_scores,
+                                                 recall_labels, same_place, true_matches)
 from esm_lit.metrics.map_correlation import MapCorrelation, map_correlation
 from esm_lit.metrics.map_curves import MapCurves, curve_keys, map_curves
 from esm_lit.metrics.map_mse import MapMSE, map_mse
 from esm_lit.metrics.map_mutual_information import MapMutualInformation, map_mutual_information
 from esm_lit.metrics.occupancy import OccupancyMapMetrics, occupancy_keys, occupancy_metrics
 from esm_lit.metrics.random_null import random_map_null, shuffle_cells, uniform_maps
+from esm_lit.metrics.trajectory_error import (
+    TrajectoryError,
+    absolute_trajectory_error,
+    align_se2,
+    ape_errors,
+    path_pairs,
+    relative_pose_error,
+    rpe_errors,
+)
 
 __all__ = [
+    "LABELS",
     "BinnedMapMutualInformation",
     "LoopClosurePR",
     "MapCorrelation",
@@ -41,8 +53,12 @@ __all__ = [
     "MapMSE",
     "MapMutualInformation",
     "OccupancyMapMetrics",
+    "TrajectoryError",
+    "absolute_trajectory_error",
     "admissible_pairs",
     "aggregate_values",
+    "align_se2",
+    "ape_errors",
     "authors_loop_closure_pr",
     "authors_pr_auc",
     "authors_pr_curve",
@@ -62,12 +78,21 @@ __all__ = [
     "mat2gray",
     "occupancy_keys",
     "occupancy_metrics",
+    "path_pairs",
+    "pooled_recall",
     "pr_curve",
     "precision_at_full_recall",
     "random_map_null",
     "recall_at_full_precision",
+    "recall_at_k",
+    "recall_at_k_hits",
+    "recall_labels",
+    "relative_pose_error",
     "roc_auc",
     "round_half_away",
+    "same_place",
+    "rpe_errors",
     "shuffle_cells",
+    "true_matches",
     "uniform_maps",
 ]

@@ -18,7 +18,9 @@ memory's (exactly centred). Memory cells are ``cell`` metres; local maps must be
 * ``read_local(h, w, channel=0, count=None) -> (B,count,h,w)``: eq. 4, the centred window (count = map_channels);
 * ``write_embedding(e (B,D))`` at the centre cell (H//2, W//2); ``read_embeddings(h, w) -> (B,D,h,w)`` the search
   window (divided by the visit weight, so a blended cell is a weighted mean); ``read_visits(h, w) -> (B,h,w)``;
-* ``global_map(channel=0) -> (B,H,W)`` the egocentric view; ``world_map(channel=0)`` where the memory has one.
+* ``global_map(channel=0) -> (B,H,W)`` the egocentric view; ``world_map(channel=0)`` where the memory has one;
+* world-frame memories only: ``read_region(r0, r1, c0, c1, k0, k1)`` / ``write_region(r0, c0, values, k0)`` the
+  stored cells of a grid box as they are (no resampling, not eq. 4 / 5: the submap store composes regions with them).
 
 EgocentricMemory is the paper's (the whole memory is resampled by every move; differentiable). WorldMemory and
 ExpandableMemory keep a world-frame grid and move the heads: reads sample only the window, writes splat only the
@@ -349,6 +351,20 @@ class _WorldFrameMemory(GridMemory):
                 cell.view(-1).copy_(values[b])
             else:
                 self._set_region(b, r, c, c0, values[b:b + 1, :, None, None])
+
+    def read_region(self, r0: int, r1: int, c0: int, c1: int, k0: int = 0, k1: int | None = None,
+                    b: int = 0) -> torch.Tensor:
+        """The stored cells of grid rows [r0, r1) x cols [c0, c1), channels [k0, k1) (default: to the visit channel
+        included) of batch element b: a copy (1, k1-k0, r1-r0, c1-c0), 0 off a fixed grid or in unallocated tiles."""
+        return self._get_region(b, r0, r1, c0, c1, k0, self.channels + 1 if k1 is None else k1)
+
+    def write_region(self, r0: int, c0: int, values: torch.Tensor, k0: int = 0, b: int = 0) -> None:
+        """Store values (1,k,h,w) as they are at grid rows [r0, r0+h) x cols [c0, c0+w), channels [k0, k0+k) of
+        batch element b (what falls off a fixed grid is dropped; tiles are allocated)."""
+        if values.ndim != 4 or values.shape[0] != 1 or k0 < 0 or k0 + values.shape[1] > self.channels + 1:
+            raise ValueError(f"values must be (1, k, h, w) with k0 + k <= {self.channels + 1}; got "
+                             f"{tuple(values.shape)} at k0={k0}")
+        self._set_region(b, r0, c0, k0, values.to(self.device, self.dtype))
 
 
 _BASE_GRIDS: dict[tuple, torch.Tensor] = {}

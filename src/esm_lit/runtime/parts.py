@@ -77,7 +77,7 @@ def build_core(parts: dict[str, nn.Module | None], h: Mapping[str, Any] | Any, d
     if s.loop_closure and parts["place_net"] is not None:
         seq = SequenceSpec.from_keys(s.sequence_length, s.sequence_step_m, s.sequence_turn_m)
         det = LoopClosureDetector(lambda q, m: m[:, 0], radius_m=s.radius_m, recent_window=s.recent_window,
-                                  alpha=s.alpha, sequence=seq)
+                                  alpha=s.alpha, sequence=seq, place_cap=s.place_cap)
     module, c = parts.get("corrector"), s.part("correction")
     if module is not None and c.corrector in (None, "none"):
         c = c.replace(corrector="3dcnn")  # a MapCorrector among the parts corrects (the paper's learned correction)

@@ -3,6 +3,7 @@
 * ``CorrectionSettings``: the ESMN's (``runtime.corrections``): which correction (the registry's names: none,
   3dcnn = the paper's learned 3D-CNN, register = view registration, posegraph), its keyword arguments, and the
   schedule of the learned one (history snapshots, the memory window it sees, the gap between two corrections);
+  ``POSE_GRAPH_BACKENDS``: the pose graph's solvers (``corrector_kwargs.backend``, default ``POSE_GRAPH_BACKEND``);
 * ``CorrectorNetSettings``: the MapCorrector's architecture (the ESMN's ``corrector_kwargs`` for 3dcnn);
 * ``CorrectorTraining``: what ``CorrectorSystem`` adds (the synthetic loop closures it trains on);
   ``CorrectorSystemSettings``: all of the CorrectorSystem's (its learning rate 1e-3);
@@ -20,6 +21,10 @@ from esm_lit.settings.optim import OptimSettings
 
 #: the corrections ``runtime.corrections`` registers, by name
 CORRECTION_NAMES: tuple[str, ...] = ("none", "3dcnn", "register", "posegraph")
+#: the pose graph's solvers (``corrector_kwargs.backend`` of ``corrector: posegraph``; models/pose_graph.py): GTSAM
+#: (iSAM2 online, Levenberg-Marquardt for the final solve), or the hand-written Gauss-Newton kept as its test oracle
+POSE_GRAPH_BACKENDS: tuple[str, ...] = ("gtsam", "reference")
+POSE_GRAPH_BACKEND: str = "gtsam"
 
 
 @dataclass
@@ -27,6 +32,7 @@ class CorrectionSettings(Settings):
     corrector: str = setting("none", follows=True)   # none | 3dcnn (paper) | register | posegraph
     corrector_kwargs: Optional[dict[str, Any]] = setting(None, follows=True)  # 3dcnn: width/depth; register:
     #                                       ViewRegistration's; posegraph: ViewRegistration's and PoseGraph's by name
+    #                                       (its ``backend``: POSE_GRAPH_BACKENDS, default POSE_GRAPH_BACKEND)
     history: int = setting(4, at_eval=True)            # 3dcnn: past global maps the corrector sees
     history_every: int = setting(16, at_eval=True)     # 3dcnn: steps between two of them
     correct_size: Optional[int] = setting(64, at_eval=True)  # 3dcnn: memory window (cells) it sees (None = all)
@@ -37,6 +43,9 @@ class CorrectionSettings(Settings):
             raise ValueError(f"correct_gap={self.correct_gap} must be >= 0 steps")
         if self.corrector is not None and self.corrector not in CORRECTION_NAMES:
             raise ValueError(f"{prefix}corrector={self.corrector!r}: choose one of {list(CORRECTION_NAMES)}")
+        backend = (self.corrector_kwargs or {}).get("backend", POSE_GRAPH_BACKEND)
+        if self.corrector == "posegraph" and backend not in POSE_GRAPH_BACKENDS:
+            raise ValueError(f"{prefix}corrector_kwargs.backend={backend!r}: choose one of {list(POSE_GRAPH_BACKENDS)}")
 
 
 @dataclass

@@ -18,8 +18,10 @@ from esm_lit.runtime.loop_closure import LoopClosureMatch
 class RegistrationCorrection(Correction):
     """``registration``: the ViewRegistration; ``correct_gap``: minimum steps between two corrections.
 
-    Kept per episode: ``poses`` the HDU pose of every step (before that step's correction), ``views`` the uint8
-    per-frame map of every step, ``registrations`` (t, a, Registration) of every registration tried."""
+    Kept per episode: ``poses`` the HDU pose of every step (before that step's correction), ``views`` step -> the
+    uint8 per-frame map of every step the detector can still recall (with ``place_cap``, the views of the steps
+    it evicted are dropped one step later, once the step that evicted them has registered its match),
+    ``registrations`` (t, a, Registration) of every registration tried."""
 
     name = "register"
 
@@ -31,12 +33,16 @@ class RegistrationCorrection(Correction):
     def reset(self, core) -> None:
         super().reset(core)
         self.poses: list[np.ndarray] = []
-        self.views: list[torch.Tensor] = []
+        self.views: dict[int, torch.Tensor] = {}
+        self._stale: list[int] = []  # steps the detector evicted at the previous step
         self.registrations: list[tuple[int, int, Registration]] = []
 
     def observe(self, core, step: StepData) -> None:
         self.poses.append(step.pose.copy())
-        self.views.append(uint8_map(core.bvu.single_from_observation(step.value, step.conf)[0].detach()))
+        for a in self._stale:  # no later step recalls them; this step's match was registered at the last one
+            self.views.pop(a, None)
+        self._stale = core.detector.pop_evicted() if core.detector is not None else []
+        self.views[step.t] = uint8_map(core.bvu.single_from_observation(step.value, step.conf)[0].detach())
 
     def correct(self, core, step: StepData) -> bool:
         if step.match is None or not self.due(step.t, self.correct_gap):

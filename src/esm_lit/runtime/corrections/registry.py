@@ -12,7 +12,7 @@ from esm_lit.models.view_registration import ViewRegistration
 from esm_lit.runtime.corrections.base import Correction
 from esm_lit.runtime.corrections.learned import LearnedCorrection
 from esm_lit.runtime.corrections.none import NoCorrection
-from esm_lit.runtime.corrections.posegraph import PoseGraphCorrection
+from esm_lit.runtime.corrections.posegraph import OPTIONS as POSEGRAPH_OPTIONS, PoseGraphCorrection
 from esm_lit.runtime.corrections.register import RegistrationCorrection
 from esm_lit.settings import CorrectionSettings
 
@@ -51,17 +51,19 @@ def _register(s: CorrectionSettings, module: nn.Module | None, map_extent: float
 
 def _posegraph(s: CorrectionSettings, module: nn.Module | None, map_extent: float) -> Correction:
     try:
-        reg_kw, graph_kw = _split_kwargs(s.corrector_kwargs, ViewRegistration, PoseGraph)
+        kw = dict(s.corrector_kwargs or {})
+        own = {k: kw.pop(k) for k in POSEGRAPH_OPTIONS if k in kw}  # the redraw's (submaps or replay)
+        reg_kw, graph_kw = _split_kwargs(kw, ViewRegistration, PoseGraph)
         registration = ViewRegistration(map_extent, **{"fraction": 1.0, **reg_kw})
         graph = PoseGraph(**graph_kw)
+        return PoseGraphCorrection(registration, graph, s.correct_gap, **own)
     except (TypeError, ValueError) as e:
         raise ValueError(f"corrector_kwargs for corrector='posegraph': {e}") from None
-    return PoseGraphCorrection(registration, graph, s.correct_gap)
 
 
 #: correction name -> (its class, its builder from the settings, the module and the local map's extent in metres);
 #: "3dcnn" is the paper's learned corrector, the corrector_kwargs of the others go to ViewRegistration (and
-#: PoseGraph by name)
+#: PoseGraph by name, its solver ``backend`` among them: settings/correction.py POSE_GRAPH_BACKENDS)
 CORRECTIONS: dict[str, tuple[type[Correction], Callable[..., Correction]]] = {
     "none": (NoCorrection, _none), "3dcnn": (LearnedCorrection, _learned),
     "register": (RegistrationCorrection, _register), "posegraph": (PoseGraphCorrection, _posegraph)}
