@@ -62,6 +62,16 @@ MAX_TURN_RAD: float = math.radians(10.0)
 MAX_STEP_M: float = 0.1
 STEP_SECONDS: float = 0.25
 
+#: Doom (ViZDoom) map units in metres: 1 unit = 1/32 m (the player is 56 units = 1.75 m tall, eyes at 41 units).
+#: Doom's map frame is the world frame scaled: x east, y north, angles in degrees counter-clockwise from +x.
+DOOM_UNIT_M: float = 1.0 / 32.0
+
+
+def doom_to_world_pose(x_units: ArrayLike, y_units: ArrayLike, angle_deg: ArrayLike) -> np.ndarray:
+    """Doom position (map units) and angle (degrees CCW from +x) -> world pose(s) (..., 3) (m, m, rad in [-pi, pi))."""
+    x, y = np.asarray(x_units, np.float64) * DOOM_UNIT_M, np.asarray(y_units, np.float64) * DOOM_UNIT_M
+    return np.stack(np.broadcast_arrays(x, y, wrap_angle(np.radians(np.asarray(angle_deg, np.float64)))), axis=-1)
+
 
 # ----------------------------------------------------------------------------------------------------------------
 # Angles and SE(2) poses (numpy, float64). Shapes: (..., 3) for poses and relative poses.

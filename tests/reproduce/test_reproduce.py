@@ -66,7 +66,7 @@ def test_an_override_of_the_preset_changes_only_what_it_names(tmp_path):
     differ = {k for k in a if a[k] != b[k]}
     assert differ == {"train_bvu", "sweep_lambda"}
     assert "model.lam=0.25,0.75" in b["sweep_lambda"] and "model.lam=0.25,0.5,0.75" in a["sweep_lambda"]
-    assert "trainer.max_epochs=1" in b["train_bvu"] and "trainer.max_epochs=3" in a["train_bvu"]
+    assert "trainer.max_epochs=1" in b["train_bvu"] and "trainer.max_epochs=2" in a["train_bvu"]
     assert [x for x in b["train_bvu"] if x.startswith(("trainer.", "data.batch", "model.mapper"))] == \
         ["trainer.max_epochs=1"]  # the preset's list is replaced as a whole
 
@@ -106,7 +106,8 @@ def test_every_preset_covers_every_dataset_and_training_stage():
     names = [s.name for s in stages()]
     assert names.index("pretrain_bvu") < names.index("train_bvu") < names.index("finetune_esmn")
     for p in map(get_preset, preset_names()):
-        assert set(p.datasets) == {"maze", "indoor", "maze_digits", "maze_long"}
+        assert set(p.datasets) == {"maze", "indoor", "maze_digits", "maze_long", "fresh", "fresh_digits", "doom",
+                                   "doom_long", "doom_heldout"}  # Doom: tests/reproduce/test_doom_stages.py
         trained = {s.name for s in stages() if s.kind == "fit"}
         assert trained <= set(p.stages), f"preset {p.name} lacks stage budgets for {trained - set(p.stages)}"
     # every stage's needs are earlier stages
@@ -211,6 +212,14 @@ def test_smoke_pipeline_end_to_end_and_resume(tmp_path):
     assert len(masks) == 4 and all(r["status"] == "ok" for r in masks)
     assert len({r["val/lc_ap"] for r in masks}) > 1
     assert "## Sweeps" in md and "sweeps/masks/masks.png" in md and "Figure 5, indoor, t = 32 | BVU" in md
+    assert "## Doom (ViZDoom / Freedoom)" in md and "| freedoom1 (held out) | BVU_doom |" in md  # reproduce/doom.py
+    assert (out / "data" / "sim_doom" / "manifest.json").is_file() and "data/doom/preview_test.png" in md
+    # the second training seed (extra_seeds=[1]): its own fits and evaluations, and the spread section
+    assert states["train_bvu@seed1"]["argv"][-1] == "experiment_name=train_bvu@seed1"
+    assert "seed=1" in states["train_bvu@seed1"]["argv"] and "seed=0" in states["train_bvu"]["argv"]
+    assert states["eval_table1@seed1"]["argv"][-1] == "posegraph=false"
+    assert "## Spread over training seeds" in md and "| fig5_fresh | maze | maze:seed=9101 | BVU | 2 |" in md
+    assert (out / "spread" / "fig6_table.csv").is_file() and "Figure 5, fresh indoor, t = 32" in md
     rows = {(r[0], r[1]): r for r in states["eval_table1"]["result"]["table"]}
     for t in (64, 160):  # the smoke data stores the GT seen by both steps: no fallback note
         assert {"HDU+BVU", "ESMN", "ESMN (fine-tuned, ours)", "ESMN + registration (ours)",

@@ -3,6 +3,8 @@
 * ``frames_per_s``: one process, a 512-step trajectory in maze1 processed in batches (64x64 RGB render of the
   whole batch, laser scans, visibility polygons, current map and 32-step accumulated map per frame).
 * ``frames_per_s_single``: the same work one agent / one frame per call (the rollout case).
+* ``vizdoom_frames_per_s``: the same work in a Doom level (freedoom2 MAP01): engine frames driven along a
+  planned trajectory, resized to 64x64, with the Doom laser's ground truth (doom/bench.py).
 * ``gt_frames_per_s``: the laser ground truth alone (scan + current + accumulated map), batched.
 * ``miniworld_ratio``: ``frames_per_s`` / Gym-MiniWorld's 64x64 ``MiniWorld-Maze-v0`` step rate measured in the same
   run (headless: pyglet headless + EGL). A string "skipped: <reason>" when MiniWorld cannot run here.
@@ -21,6 +23,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from esm_lit.doom.bench import frame_work as vizdoom_frame_work
 from esm_lit.sim import gt
 from esm_lit.sim.laser import Laser, LaserSpec
 from esm_lit.sim.presets import get_world
@@ -123,6 +126,10 @@ def run(args: Any) -> dict[str, float | str]:
         "gt_frames_per_s": _rate(gt_only, T, min_s),
         "frames_per_s_single": _rate(single, n_single, min_s),
     }
+    try:                                     # Doom levels: engine frames with their ground truth (doom/bench.py)
+        out["vizdoom_frames_per_s"] = _rate(vizdoom_frame_work(T), T, min_s)
+    except Exception as e:  # pragma: no cover - depends on the machine (the engine)
+        out["vizdoom_frames_per_s"] = f"skipped: {type(e).__name__}: {str(e)[:120]}"
     out["threading"] = (f"{numba.threading_layer()} x{numba.get_num_threads()}, "
                         f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', 'unset')}")
     mw = _miniworld_rate(min_s)

@@ -31,11 +31,24 @@ Labelling with the gate's own 3.16 m radius made almost every frame of a corrido
 closeness gate alone decide (docs/notes/2026-12-fig6-protocol-and-ranking.md). Scores of all episodes are pooled
 for ``metrics.loop_closure_pr``.
 
-Writes ``fig6c_pr.png`` (single views; with sequences a second panel), ``fig6_table.csv/.md`` (AP, precision at
-100 % recall, recall at 100 % precision, ROC-AUC, the authors' PR-AUC and precision at 100 % recall),
-``fig6a_examples.png`` (anchor and recalled views of the best PU matches, their positions on the GT map; with
-sequences also ``fig6a_examples_sequence.png``). Returns {"table": rows, "scores": {method: (N,)}, "labels":
-{method: (N,)}} over the scored frames.
+**Two label conventions** (``evaluation.fig6_conventions``, labels defined once in
+``metrics.loop_closure_scores``): every row is scored with today's ``"heading_free"`` labels (within 1 m; the
+paper's convention, the one beside the paper's numbers) and with place recognition's ``"view_overlap"`` labels
+(within 1 m and 45 degrees of heading: a camera cannot recognise a place it faces the other way), each with
+Recall@1 and Recall@5 (of the queries with a correct admissible frame, those whose correct frame is among the k
+most similar admissible ones). With ``protocol="ours"`` a pose oracle (true poses, ``ORACLE_TURN_M``) gives the
+ceiling under both.
+
+Writes ``fig6c_pr.png`` (heading-free labels; single views; with sequences a second panel), ``fig6_table.csv/.md``
+(heading-free labels: AP, precision at 100 % recall, recall at 100 % precision, ROC-AUC, the authors' PR-AUC and
+precision at 100 % recall, Recall@1, Recall@5, the queries with a correct admissible frame), the same columns
+under view-overlap labels in ``fig6_view_overlap_table.csv/.md``, the pose-oracle ceiling under both in
+``fig6_ceiling.csv/.md``, ``fig6a_examples.png`` (anchor and recalled views of the best PU matches, their
+positions on the GT map; with sequences also ``fig6a_examples_sequence.png``). Returns {"table": heading-free rows,
+"columns", "view_overlap_table", "ceiling_table", "ceiling_columns", "metrics": flat ``<labels>/<describer>/<metric>``
+numbers of the single views (``fig6_conventions.metric_keys``, e.g. ``view_overlap/pu/recall@1``) and
+``heading_free/ceiling/view_based_recall``, "scores": {method: (N,)}, "labels": {method: (N,)}} (heading-free, over
+the scored frames).
 """
 from __future__ import annotations
 
@@ -49,11 +62,13 @@ from esm_lit.checkpoints import place_net_from_checkpoint
 from esm_lit.episodes import episode_dirs, read_episode
 from esm_lit.artifacts.files import new_figure, save_figure, write_table
 from esm_lit.evaluation._progress import Progress
+from esm_lit.evaluation.fig6_conventions import (ORACLE_TURN_M, EpisodeTruth, Pooled, episode_truth, metric_keys,
+                                                 oracle_name, pose_oracle_similarity, pr_or_nan, view_based_share)
 from esm_lit.geometry import world_to_grid
-from esm_lit.metrics.loop_closure_pr import loop_closure_pr, pr_curve
-from esm_lit.metrics.loop_closure_scores import authors_similarity, loop_closure_labels, loop_closure_scores
+from esm_lit.metrics.loop_closure_pr import pr_curve
+from esm_lit.metrics.loop_closure_scores import LABELS, authors_similarity, loop_closure_scores, recall_labels
 from esm_lit.models.pu import embedding_distance
-from esm_lit.runtime.loop_closure import best_matches, match_labels
+from esm_lit.runtime.loop_closure import best_matches
 from esm_lit.baselines.place_describers import (BoWDescriber, BoWVocabulary, ChanceDescriber, PixelwiseDescriber,
                                               PlaceUnitDescriber, SiftOptions, check_bow_encoding,
                                               similarity_matrix)
@@ -62,7 +77,9 @@ from esm_lit.runtime.sequence_matching import progress as travelled
 from esm_lit.settings import LoopClosureSettings as _LC
 
 COLUMNS = ["method", "matching", "average_precision", "precision_at_full_recall", "recall_at_full_precision", "roc_auc",
-           "authors_pr_auc", "authors_precision_at_full_recall", "n_frames", "n_positive", "positive_rate"]
+           "authors_pr_auc", "authors_precision_at_full_recall", "recall@1", "recall@5", "n_with_match",
+           "n_frames", "n_positive", "positive_rate"]
+CEILING_COLUMNS = ["labels"] + COLUMNS
 PROTOCOLS = ("ours", "authors")
 #: ``run``'s default BoW descriptors (its bow_* keys)
 SIFT_DEFAULT = SiftOptions(sift_size=64, keypoints="dense", dense_step=4, dense_scales=(4.0,))
@@ -70,11 +87,17 @@ COLORS = {"PU": "red", "BoW": "blue", "pixelwise": "black", "chance": "magenta"}
 SEQUENCE = " + sequence"  # the suffix of a method's sequence-matching row
 
 
+def _distinct_places(world: dict) -> bool:
+    """A world whose places look distinct: the simulator's digit mazes, or a Doom level (its own textures)."""
+    return "digits" in world["name"] or world.get("kind") == "doom"
+
+
 def digit_episodes(root: str | Path, split: str) -> list[Path]:
-    """Episode folders of ``split`` whose world has digit panels (the loop-closure worlds)."""
-    out = [d for d in episode_dirs(root, split) if "digits" in read_episode(d, names=["pose"]).meta["world"]["name"]]
+    """Episode folders of ``split`` whose world has digit panels (the loop-closure worlds) or is a Doom level."""
+    out = [d for d in episode_dirs(root, split) if _distinct_places(read_episode(d, names=["pose"]).meta["world"])]
     if not out:
-        raise ValueError(f"{root}: split {split!r} has no digit-world episodes (generate loop_closure_worlds)")
+        raise ValueError(f"{root}: split {split!r} has no digit-world or Doom episodes (generate "
+                         f"loop_closure_worlds, or dataset=vizdoom)")
     return out
 
 
@@ -176,9 +199,8 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         describers["chance"] = ChanceDescriber(seed=0)
     describers = {k: v for k, v in describers.items() if k in want}
     keys = [k + tag for tag in ([""] + [SEQUENCE] * seq.enabled) for k in describers]
-    scores: dict[str, list[np.ndarray]] = {k: [] for k in keys}
-    matches: dict[str, list[np.ndarray]] = {k: [] for k in keys}
-    ys: dict[str, list[np.ndarray]] = {k: [] for k in keys}
+    oracles = [oracle_name(c) for c in ORACLE_TURN_M] if protocol == "ours" else []
+    acc = {c: {k: Pooled() for k in keys + oracles} for c in LABELS}
     episodes = []
     dirs = digit_episodes(root, split)
     for e, d in enumerate(dirs):
@@ -186,7 +208,11 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
         frames, pose = np.asarray(ep["frames"]), np.array(ep["pose"])  # a copy: torch needs writable memory
         measured = np.asarray(ep["pose_measured"])[:, :2]
         prog = travelled(np.asarray(ep["delta_measured"]), seq.turn_m)
-        place = loop_closure_labels(torch.from_numpy(pose), recent_window, label_radius_m).numpy()
+        if protocol == "authors":  # the true-position gate (PU, BoW, chance); pixel-wise: the recency one only
+            truths = {True: episode_truth(pose, pose[:, :2], radius_m, recent_window, label_radius_m),
+                      False: episode_truth(pose, None, None, recent_window, label_radius_m)}
+        else:
+            truth = episode_truth(pose, measured, radius_m, recent_window, label_radius_m)
         episodes.append((d, ep))
         for name, desc in describers.items():
             z = desc.describe(frames)
@@ -200,49 +226,92 @@ def run(root: str | Path, out_dir: str | Path, pu_ckpt: str | Path | None = None
                                 (sequence_similarity(authors_similarity(torch.from_numpy(mat), kind).numpy(), prog,
                                                      seq), "similarity"))
                     s = loop_closure_scores(torch.from_numpy(m_k), gate, k_k, recent_window, radius_m).numpy()
-                    m, y = np.full(s.shape, -1), place  # no recalled frame kept; method-independent labels
+                    ranked = authors_similarity(torch.from_numpy(m_k), k_k).numpy()
+                    tr = truths[gate is not None]
+                    for conv in LABELS:  # no recalled frame kept; method-independent labels
+                        acc[conv][key].add(s, np.full(s.shape, -1), tr.place[conv], ranked, tr, conv)
                 else:
-                    s, m, y = score_episode(sequence_similarity(sim, prog, seq) if key != name else sim, pose,
-                                            measured, place, radius_m, recent_window, label_radius_m, labels)
-                scores[key].append(s)
-                matches[key].append(m)
-                ys[key].append(y)
+                    ranked = sequence_similarity(sim, prog, seq) if key != name else sim
+                    _score_conventions(acc, key, ranked, pose, measured, truth, radius_m, recent_window,
+                                       label_radius_m, labels)
             status.report(name, e + 1, len(dirs), "episodes", detail=f"{len(frames)} frames")
-    rows, pooled, pooled_y = [], {}, {}
+        for c, key in zip(ORACLE_TURN_M, oracles):
+            _score_conventions(acc, key, pose_oracle_similarity(pose, c), pose, measured, truth, radius_m,
+                               recent_window, label_radius_m, labels)
+    every_frame = protocol == "authors"
+    summaries = {conv: {k: acc[conv][k].summary(every_frame) for k in keys + oracles} for conv in LABELS}
+    seq_name = f"sequence {seq.length} x {seq.step_m:g} m"
+
+    def row(key: str, r: dict[str, float]) -> list[Any]:
+        return [key, seq_name if key.endswith(SEQUENCE) else "view"] + [r[c] for c in COLUMNS[2:]]
+
+    rows = [row(k, summaries["heading_free"][k]) for k in keys]
+    vo_rows = [row(k, summaries["view_overlap"][k]) for k in keys]
+    pooled, pooled_y = {}, {}
     fig = new_figure(4.6 * (1 + seq.enabled), 4.2)
     axes = [fig.add_subplot(1, 1 + seq.enabled, i + 1) for i in range(1 + seq.enabled)]
-    seq_name = f"sequence {seq.length} x {seq.step_m:g} m"
     for key in keys:
-        r, s, y = pooled_metrics(scores[key], matches[key], ys[key], every_frame=protocol == "authors")
+        s, y = acc["heading_free"][key].pooled(every_frame)
         pooled[key], pooled_y[key] = s, y
-        on_seq = key.endswith(SEQUENCE)
-        rows.append([key, seq_name if on_seq else "view"] + [r[c] for c in COLUMNS[2:8]]
-                    + [int(y.size), int(y.sum()), float(y.mean())])
+        if not y.any():
+            continue
         p, rc, _ = pr_curve(torch.from_numpy(s), torch.from_numpy(y))
         name = key.removesuffix(SEQUENCE)
-        axes[int(on_seq)].plot(np.r_[0.0, rc.numpy()], np.r_[1.0, p.numpy()], color=COLORS.get(name),
-                               label=f"{name} (AP {r['average_precision']:.3f})")
+        axes[int(key.endswith(SEQUENCE))].plot(
+            np.r_[0.0, rc.numpy()], np.r_[1.0, p.numpy()], color=COLORS.get(name),
+            label=f"{name} (AP {summaries['heading_free'][key]['average_precision']:.3f})")
     tag = ", authors' protocol" if protocol == "authors" else ""
     for ax, title in zip(axes, [f"(c) loop closure, single views{tag}", f"(c') {seq_name} (progress-aligned){tag}"]):
         ax.set_xlabel("recall"), ax.set_ylabel("precision"), ax.set_xlim(0, 1), ax.set_ylim(0, 1.02)
         ax.set_title(title, fontsize=9), ax.legend(loc="lower left", fontsize=8)
     save_figure(fig, out_dir, "fig6c_pr", loggers)
-    write_table(out_dir, "fig6_table", COLUMNS, rows, loggers, title="Figure 6c: loop-closure detection")
+    write_table(out_dir, "fig6_table", COLUMNS, rows, loggers,
+                title="Figure 6c: loop-closure detection, heading-free labels (a recall within 1 m is correct)")
+    write_table(out_dir, "fig6_view_overlap_table", COLUMNS, vo_rows, loggers,
+                title="Figure 6c: loop-closure detection, view-overlap labels (a recall within 1 m and 45 degrees "
+                      "of heading is correct)")
+    metrics = metric_keys({conv: {k: summaries[conv][k] for k in describers} for conv in LABELS})  # single views
+    ceiling_rows: list[list[Any]] = []
+    if oracles:
+        ceiling_rows = [[conv] + row(k, summaries[conv][k]) for conv in LABELS for k in oracles]
+        share = view_based_share(summaries["heading_free"][oracles[0]]["n_with_match"],
+                                 summaries["view_overlap"][oracles[0]]["n_with_match"])
+        write_table(out_dir, "fig6_ceiling", CEILING_COLUMNS, ceiling_rows, loggers,
+                    title=f"Figure 6c ceiling: a pose oracle exp(-(distance + c x heading difference)) on the true "
+                          f"poses; view-based recall ceiling under heading-free labels {share:.4f} (the share of "
+                          f"heading-free positives with a view-overlap match)")
+        metrics["heading_free/ceiling/view_based_recall"] = share
+    episodes_scores = acc["heading_free"]
+    scores = {k: episodes_scores[k].scores for k in keys}
+    matches = {k: episodes_scores[k].matches for k in keys}
+    ys = {k: episodes_scores[k].labels for k in keys}
     if "PU" in describers and protocol == "ours":  # the authors' scores keep no recalled frame
         for key, name in (("PU", "fig6a_examples"), ("PU" + SEQUENCE, "fig6a_examples_sequence")):
             if key in scores:
                 _examples(out_dir, episodes, scores[key], matches[key], ys[key], loggers, name=name)
     status.done(f"done, {len(keys)} rows over {len(dirs)} episodes")
-    return {"table": rows, "columns": COLUMNS, "scores": pooled, "labels": pooled_y}
+    return {"table": rows, "columns": COLUMNS, "view_overlap_table": vo_rows, "ceiling_table": ceiling_rows,
+            "ceiling_columns": CEILING_COLUMNS, "metrics": metrics, "scores": pooled, "labels": pooled_y}
+
+
+def _score_conventions(acc: dict[str, dict[str, Pooled]], key: str, similarity: np.ndarray, pose: np.ndarray,
+                       measured: np.ndarray, truth: EpisodeTruth, radius_m: float, recent_window: int,
+                       label_radius_m: float, labels: str) -> None:
+    """One episode of one describer under both conventions: the best admissible frame of every query under the
+    gate on the measured positions (T, 2), labelled from the true poses (T, 3) by ``frame_labels``."""
+    s, m = best_matches(similarity, measured, radius_m, recent_window)
+    for conv in LABELS:
+        acc[conv][key].add(s, m, frame_labels(pose, m, truth.place[conv], label_radius_m, labels, conv),
+                           similarity, truth, conv)
 
 
 def score_episode(sim: np.ndarray, pose: np.ndarray, measured: np.ndarray, place: np.ndarray, radius_m: float,
-                  recent_window: int, label_radius_m: float, labels: str = "match"
+                  recent_window: int, label_radius_m: float, labels: str = "match", convention: str = "heading_free"
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One episode's (scores, matches, labels), each (T,): the best admissible earlier frame of every query under
     the gate on the measured positions (T, 2), labelled from the true poses (T, 3) by ``frame_labels``."""
     s, m = best_matches(sim, measured, radius_m, recent_window)
-    return s, m, frame_labels(pose, m, place, label_radius_m, labels)
+    return s, m, frame_labels(pose, m, place, label_radius_m, labels, convention)
 
 
 def pooled_metrics(scores: list[np.ndarray], matches: list[np.ndarray], ys: list[np.ndarray],
@@ -253,8 +322,7 @@ def pooled_metrics(scores: list[np.ndarray], matches: list[np.ndarray], ys: list
     if not every_frame:
         has = np.concatenate(matches) >= 0
         s, y = s[has], y[has]
-    r = {k: float(v) for k, v in loop_closure_pr(torch.from_numpy(s), torch.from_numpy(y)).items()}
-    return r, s, y
+    return pr_or_nan(s, y.astype(bool)), s, y
 
 
 def authors_matrix(describer: Any, desc: torch.Tensor, sim: np.ndarray) -> tuple[np.ndarray, str]:
@@ -269,12 +337,15 @@ def authors_matrix(describer: Any, desc: torch.Tensor, sim: np.ndarray) -> tuple
 
 
 def frame_labels(pose: np.ndarray, matches: np.ndarray, place: np.ndarray, radius_m: float,
-                 kind: str = "match") -> np.ndarray:
-    """(T,) bool labels of one episode: ``"match"``: the recalled frame ``matches[b]`` (-1: none) lies within
-    ``radius_m`` of b on the true poses (T,3); ``"place"``: the method-independent revisit labels ``place``."""
+                 kind: str = "match", convention: str = "heading_free") -> np.ndarray:
+    """(T,) bool labels of one episode: ``"match"``: the recalled frame ``matches[b]`` (-1: none) shows the same
+    place as b on the true poses (T, 3) (``metrics.recall_labels`` under ``convention``: within ``radius_m``, and
+    for "view_overlap" within 45 degrees of heading); ``"place"``: the revisit labels ``place`` (T,) (computed
+    under the same convention)."""
     if kind == "place":
         return np.asarray(place, bool)
-    return match_labels(pose, matches, radius_m)
+    return recall_labels(torch.from_numpy(np.asarray(pose, np.float64)), torch.from_numpy(np.asarray(matches)),
+                         convention, radius_m).numpy()
 
 
 def _examples(out_dir, episodes, scores, matches, labels, loggers, n: int = 4,

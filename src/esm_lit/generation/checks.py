@@ -10,6 +10,7 @@ from typing import Any
 from omegaconf import OmegaConf
 
 from esm_lit import geometry as geo
+from esm_lit.doom.engine import HFOV_DEG as DOOM_HFOV_DEG
 from esm_lit.generation.schema import LAYOUTS
 from esm_lit.generation.settings import map_geometry, planner_kwargs, record_poses
 from esm_lit.sim.noise import NoiseSpec
@@ -25,6 +26,22 @@ def _check_record(d: Any) -> None:
                              f"{n_ep} episodes x {steps} steps")
 
 
+def check_doom(cfg: Any) -> None:
+    """Settings that Doom levels (``dataset.levels``) need: the engine's 90-degree camera, its screen size, no
+    depth store, record replay or 2D3DS layout (the engine renders; those need the simulator's camera)."""
+    d = cfg.dataset
+    _need(abs(d.sensor.hfov_deg - DOOM_HFOV_DEG) < 1e-9, "dataset.sensor.hfov_deg", d.sensor.hfov_deg,
+          f"{DOOM_HFOV_DEG:g} with dataset.levels (the engine's horizontal field of view)")
+    _need(len(d.doom.render_size) == 2, "dataset.doom.render_size", list(d.doom.render_size), "[H, W]")
+    _need(not d.sensor.store_depth, "dataset.sensor.store_depth", d.sensor.store_depth, "false with dataset.levels")
+    _need(d.trajectory.record is None, "dataset.trajectory.record", d.trajectory.record,
+          "null with dataset.levels (routes are planned in the level)")
+    _need(cfg.layout == "esm", "layout", cfg.layout, "'esm' with dataset.levels")
+    _need(d.doom.min_start_area_m2 >= 0, "dataset.doom.min_start_area_m2", d.doom.min_start_area_m2, ">= 0 m²")
+    if d.doom.start is not None:
+        _need(len(d.doom.start) == 3, "dataset.doom.start", list(d.doom.start), "[x m, y m, heading deg] or null")
+
+
 def _need(ok: bool, key: str, value: Any, what: str) -> None:
     if not ok:
         raise ValueError(f"{key} must be {what}, got {value!r}")
@@ -35,7 +52,10 @@ def check_config(cfg: Any) -> None:
     if OmegaConf.is_config(cfg) and OmegaConf.is_missing(cfg, "out_dir"):
         raise ValueError("out_dir is required: esm-lit generate out_dir=PATH [dataset=NAME ...]")
     d = cfg.dataset
-    _need(len(d.worlds) + len(d.loop_closure_worlds) > 0, "dataset.worlds", list(d.worlds), "a non-empty list")
+    _need(len(d.worlds) + len(d.loop_closure_worlds) + len(d.levels) > 0, "dataset.worlds", list(d.worlds),
+          "a non-empty list (or dataset.levels)")
+    if len(d.levels):
+        check_doom(cfg)
     for key in ("episodes_per_world", "loop_closure_episodes", "steps", "loop_closure_steps"):
         v = getattr(d, key)
         _need(v >= 1, f"dataset.{key}", v, "a positive integer")

@@ -1,6 +1,7 @@
 """One episode of ``esm-lit generate``: a pre-planned trajectory (sim.trajectory; or rows of a record file,
 ``dataset.trajectory.record``) -> measured egomotion (sim.noise) -> camera frames and decal labels (sim.render, in
-batches of ``batch_size`` poses) -> laser scans (sim.laser) -> current, accumulated, fixed-start-window and
+batches of ``batch_size`` poses; for a Doom level, the engine's frames along the driven route, doom/drive.py) -> laser
+scans (sim.laser; doom/laser.py in a Doom level) -> current, accumulated, fixed-start-window and
 world-frame free-space maps (sim.gt) and the layout occupancy (sim.occupancy).
 
 This module runs in the workers (it loads numba through the renderer and the laser); the parent process imports
@@ -15,10 +16,13 @@ from typing import Any
 import numpy as np
 
 from esm_lit import geometry
+from esm_lit.doom import world as doom_world
+from esm_lit.doom.drive import drive as doom_drive
+from esm_lit.doom.laser import DoomLaser
 from esm_lit.episodes.format import Episode
 from esm_lit.generation.jobs import EpisodeJob
 from esm_lit.generation.settings import map_geometry, planner_kwargs, record_poses, settings_hash
-from esm_lit.generation.worlds import cached_world, file_stamp, world_stamp
+from esm_lit.generation.worlds import cached_world, doom_args, file_stamp, get_world, world_stamp
 from esm_lit.realdata.export_twod3ds import export_episode
 from esm_lit.sim import gt
 from esm_lit.sim.laser import Laser, LaserSpec
@@ -44,10 +48,17 @@ class WorldTools:
     """Per-world renderer, laser and planner, built once per process and world."""
 
     def __init__(self, name: str, d: Any, loop_closure: bool, stamp: tuple[int, int] | None = None) -> None:
-        self.world = cached_world(name, stamp)
         s, tr = d["sensor"], d["trajectory"]
-        self.renderer = Renderer(self.world, width=s["image_size"][1], height=s["image_size"][0],
-                                 hfov_deg=s["hfov_deg"], camera_height=s["camera_height"])
+        self.doom = None                     # a Doom level: the engine renders (doom/drive.py), no Renderer
+        if doom_world.is_doom(name):
+            self.world = get_world(name, d)
+            self.doom = doom_world.session(doom_world.level_ref(name), *doom_args(d)[2])
+            self.doom_laser = DoomLaser(self.doom.sectors(), laser_spec(d))
+            self.renderer = None
+        else:
+            self.world = cached_world(name, stamp)
+            self.renderer = Renderer(self.world, width=s["image_size"][1], height=s["image_size"][0],
+                                     hfov_deg=s["hfov_deg"], camera_height=s["camera_height"])
         self.laser = Laser(self.world, laser_spec(d))
         rec = tr.get("record")
         self.record = None if rec is None else _record(str(rec), file_stamp(str(rec)))
@@ -84,19 +95,25 @@ def make_episode(job: EpisodeJob, d: dict, batch_size: int = 256, twod3ds_out: s
     world = tools.world
     rng = np.random.default_rng(job.seed)
     poses, delta = tools.trajectory(job, rng)
+    T = poses.shape[0]
+    H, W = d["sensor"]["image_size"]
+    if tools.doom is not None:               # driven in the engine: its poses and frames are the episode's
+        tr = d["trajectory"]
+        poses, frames, _, floor_z = doom_drive(tools.doom, poses, (H, W), tr["max_step_m"], tr["max_turn_deg"])
+        delta = geometry.deltas_from_poses(poses)
+        label = np.full(T, -1, np.int16)
     noise = NoiseSpec(**d["noise"])
     delta_m = measure_egomotion(delta, rng, noise)
     pose_m = measured_poses(delta_m, poses[0])
-    T = poses.shape[0]
-    H, W = d["sensor"]["image_size"]
-    frames = np.empty((T, H, W, 3), np.uint8)
-    depth = np.empty((T, H, W), np.float32)
-    label = np.empty(T, np.int16)
-    for a in range(0, T, batch_size):
-        f = tools.renderer.render_full(poses[a:a + batch_size])
-        frames[a:a + batch_size], depth[a:a + batch_size] = f.rgb, f.depth
-        label[a:a + batch_size] = f.decal
-    ranges, hits = tools.laser.scan(poses)
+    if tools.doom is None:
+        frames = np.empty((T, H, W, 3), np.uint8)
+        depth = np.empty((T, H, W), np.float32)
+        label = np.empty(T, np.int16)
+        for a in range(0, T, batch_size):
+            f = tools.renderer.render_full(poses[a:a + batch_size])
+            frames[a:a + batch_size], depth[a:a + batch_size] = f.rgb, f.depth
+            label[a:a + batch_size] = f.decal
+    ranges, hits = tools.laser.scan(poses) if tools.doom is None else tools.doom_laser.scan(poses, floor_z)
     polys = gt.scan_polygons(poses, tools.laser.angles, ranges, hits)
     m = d["maps"]
     size, extent = map_geometry(m)
@@ -145,6 +162,10 @@ def make_episode(job: EpisodeJob, d: dict, batch_size: int = 256, twod3ds_out: s
         "noise": dict(d["noise"]),
         "source": {"generator": GENERATOR, "settings_hash": settings_hash(d)},
     }
+    if tools.doom is not None:
+        ref = tools.doom.ref
+        meta["source"]["doom"] = {"wad": str(ref.wad), "level": ref.level, "iwad": ref.iwad,
+                                  "unit_m": geometry.DOOM_UNIT_M, "render_size": list(d["doom"]["render_size"])}
     if tools.record is not None:
         meta["source"]["record"] = {"path": str(d["trajectory"]["record"]),
                                     "rows": [job.index * job.steps + 1, job.index * job.steps + T]}

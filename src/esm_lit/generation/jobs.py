@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from esm_lit.doom import world as doom_world
+from esm_lit.doom.splits import check_heldout_alone
 from esm_lit.episodes.format import is_complete, read_meta
 from esm_lit.episodes.manifest import check_name
 from esm_lit.generation.worlds import get_world, world_folder, world_split
@@ -43,21 +45,28 @@ def plan_jobs(cfg: Any) -> tuple[list[EpisodeJob], dict[str, dict]]:
     worlds: dict[str, dict] = {}
     overrides: dict[str, str] = {}
     folders: dict[str, str] = {}
+    levels = [doom_world.world_name(x) for x in d.get("levels", [])]    # Doom levels: world names doom:<level>
+    if levels:
+        check_heldout_alone([doom_world.level_ref(n) for n in levels], list(d.worlds) + list(d.loop_closure_worlds))
     for split in SPLITS:
         for name in d.splits[split]:
+            name = doom_world.world_name(name) if doom_world.world_name(name) in levels else name
             if name in overrides:
                 raise ValueError(f"dataset.splits: world {name!r} is in two splits ({overrides[name]}, {split})")
             overrides[name] = split
     for name in overrides:
-        if name not in list(d.worlds) + list(d.loop_closure_worlds):
-            raise ValueError(f"dataset.splits: {name!r} is not in dataset.worlds or dataset.loop_closure_worlds")
-    for names, n_ep, steps, loop in ((d.worlds, d.episodes_per_world, d.steps, False),
+        if name not in list(d.worlds) + list(d.loop_closure_worlds) + levels:
+            raise ValueError(f"dataset.splits: {name!r} is not in dataset.worlds, dataset.loop_closure_worlds or "
+                             f"dataset.levels")
+    for names, n_ep, steps, loop in ((list(d.worlds) + levels, d.episodes_per_world, d.steps, False),
                                      (d.loop_closure_worlds, d.loop_closure_episodes, d.loop_closure_steps, True)):
         for name in names:
             if name in worlds:
                 raise ValueError(f"dataset.worlds: world {name!r} listed twice")
-            w = get_world(name)
-            split = world_split(name, overrides)
+            doom = doom_world.is_doom(name)              # a Doom level's fixed split is checked before it loads
+            split = world_split(name, overrides) if doom else None
+            w = get_world(name, d)
+            split = split or world_split(name, overrides)
             seeds = [episode_seed(d.seed, name, i) for i in range(n_ep)]
             worlds[name] = {"split": split, "kind": w.kind, "fingerprint": w.fingerprint(), "loop_closure": loop,
                             "episodes": n_ep, "steps": steps, "seeds": seeds}

@@ -78,11 +78,23 @@ class SplitOverrides:
 
 
 @dataclass
+class DoomConfig:
+    render_size: List[int] = field(default_factory=lambda: [120, 160])  # engine screen [H, W] (a ViZDoom resolution);
+    #                                                                      frames are resized to sensor.image_size
+    start: Optional[List[float]] = None    # [x m, y m, heading deg] start of every level (world frame); null = the
+    #                                        level's player start
+    min_start_area_m2: float = 50.0        # a player start reaching less free space (m²) than this is replaced by
+    #                                        the deathmatch start reaching the most (doom/world.py); 0 = never
+
+
+@dataclass
 class DatasetConfig:
     name: str = "quick"                    # preset name, recorded in the manifest
     worlds: List[str] = field(default_factory=list)               # world names (sim.presets.get_world) or
     #                                                               'sdf:<path>' (a Gazebo SDF world file)
     loop_closure_worlds: List[str] = field(default_factory=list)  # routes that end back at the start
+    levels: List[str] = field(default_factory=list)               # Doom levels '<wad>[:<MAP>]' (doom/wad.py),
+    #                                                               episodes_per_world each; splits: doom/splits.py
     splits: SplitOverrides = field(default_factory=lambda: SplitOverrides())  # overrides of world_split
     episodes_per_world: int = 2            # episodes per world in ``worlds``
     loop_closure_episodes: int = 1         # episodes per loop-closure world
@@ -94,6 +106,7 @@ class DatasetConfig:
     maps: MapsConfig = field(default_factory=MapsConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
+    doom: DoomConfig = field(default_factory=DoomConfig)  # Doom levels only
 
 
 #: Output layouts of ``esm-lit generate``.

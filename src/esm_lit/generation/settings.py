@@ -50,6 +50,8 @@ def settings_hash(d: Any) -> str:
     """Hash of the dataset settings that shape an episode (an episode made with other settings is stale); with a
     record file, of its contents too."""
     keep = {k: d[k] for k in ("sensor", "laser", "maps", "trajectory", "noise")}
+    if d.get("levels"):                      # Doom levels (kept out otherwise: simulator hashes stay as they were)
+        keep["doom"] = d["doom"]
     rec = d["trajectory"].get("record")
     if rec is not None:
         keep["record_crc32"] = _file_crc32(str(rec))

@@ -3,9 +3,9 @@
 ``esm-lit reproduce preset=NAME [key=value ...]`` composes conf/reproduce/NAME.yaml (``quick``: the whole paper on
 a 2-core CPU, small data, few epochs, 32x32 frames for the CNNs; ``paper``: the full-size run for a GPU; ``smoke``:
 tiny data for the end-to-end test) with Hydra overrides, checked against :class:`ReproduceConfig`
-(``sweeps.lambda_values=[0.25,0.75]``, ``seed=1``, ``only=[train_bvu]``). Every dataset / stage / evaluation entry is
-a list of overrides of that stage's own ``esm-lit`` command, so a user can copy any stage's command from the
-report.
+(``sweeps.lambda_values=[0.25,0.75]``, ``seed=1``, ``extra_seeds=[1,2]``, ``only=[train_bvu]``). Every dataset /
+stage / evaluation entry is a list of overrides of that stage's own ``esm-lit`` command, so a user can copy any
+stage's command from the report.
 """
 from __future__ import annotations
 
@@ -18,6 +18,10 @@ from omegaconf import MISSING, DictConfig
 from esm_lit.config import conf_dir
 from esm_lit.settings.loop_closure import AUTHORS_RADIUS_M
 from esm_lit.run.hydra_app import compose_checked, schema_node, settings_of
+
+
+#: the evaluations that run once per training seed (stages eval_<name>, eval_<name>@seed<k>; reproduce/stages.py)
+PER_SEED_EVALS = ("fig5_mazes", "fig5_indoor", "fig5_fresh", "fig6", "fig6_fresh", "table1")
 
 
 @dataclass
@@ -43,6 +47,10 @@ class ReproducePreset:
     evals: Dict[str, List[str]] = field(default_factory=dict)     # evaluation stage -> extra evaluate overrides
     image_size: int = 64                   # data.image_size of every fit stage
     seed: int = 0                          # seed of every stage (dataset.seed, seed)
+    extra_seeds: List[int] = field(default_factory=list)  # more training seeds: the stages of stages.SEEDED run
+    #                                                       again per seed as <stage>@seed<k> (same data)
+    seed_evals: Dict[str, List[str]] = field(default_factory=dict)  # evaluation -> extra evaluate overrides of the
+    #                                                                 extra seeds' runs (e.g. fig6 methods=[PU])
     sweeps: SweepBudget = field(default_factory=SweepBudget)
 
 
@@ -95,6 +103,20 @@ def check_sweeps(b: SweepBudget) -> None:
             raise ValueError(f"sweeps.{key}: {bad} are not key=value overrides")
 
 
+def check_seeds(p: ReproducePreset) -> None:
+    """ValueError naming ``extra_seeds`` when it repeats a seed or holds ``seed``, or ``seed_evals`` when it names
+    an evaluation that does not run per seed (not in PER_SEED_EVALS) or holds an item that is not key=value."""
+    seeds = list(p.extra_seeds)
+    if len(set(seeds)) != len(seeds) or p.seed in seeds:
+        raise ValueError(f"extra_seeds: {seeds} must be distinct and differ from seed={p.seed}")
+    bad = sorted(set(p.seed_evals) - set(PER_SEED_EVALS))
+    if bad:
+        raise ValueError(f"seed_evals: {bad} are not evaluations that run per seed; use {sorted(PER_SEED_EVALS)}")
+    for name, overrides in p.seed_evals.items():
+        if any(not isinstance(o, str) or "=" not in o for o in overrides):
+            raise ValueError(f"seed_evals.{name}: {list(overrides)} are not key=value overrides")
+
+
 def split_preset(argv: list[str]) -> tuple[str, list[str]]:
     """(the preset named by the last ``preset=NAME``, default ``quick``; the other arguments)."""
     presets = [a.split("=", 1)[1] for a in argv if a.startswith("preset=")]
@@ -106,6 +128,7 @@ def reproduce_config(argv: list[str]) -> ReproduceConfig:
     cfg = compose_reproduce(*split_preset(argv))
     settings = settings_of(cfg)
     check_sweeps(settings.sweeps)
+    check_seeds(settings)
     return settings
 
 

@@ -1,7 +1,10 @@
 """What one ``esm-lit reproduce`` run knows: its stages' shape (:class:`Stage`) and its folders and results
-(:class:`Context`, saved to ``stages.json`` after every stage so an interrupted run resumes)."""
+(:class:`Context`, saved to ``stages.json`` after every stage so an interrupted run resumes). A stage of an extra
+training seed builds its argv from :meth:`Context.for_seed`: the same folders and results, that seed, and the
+checkpoints of the same seed's stages (``<stage>@seed<k>``)."""
 from __future__ import annotations
 
+import copy
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,13 +33,27 @@ class Context:
         self.logs = out_dir / "logs"
         self.state_file = out_dir / "stages.json"
         self.results: dict[str, dict[str, Any]] = {}
+        self.train_seed, self.suffix, self.seeded = seed, "", frozenset()  # see for_seed
         if self.state_file.is_file():
             self.results = json.loads(self.state_file.read_text())
 
     def save(self) -> None:
         write_text_atomic(self.state_file, json.dumps(self.results, indent=1, sort_keys=True))
 
+    def for_seed(self, seed: int, seeded: frozenset[str]) -> "Context":
+        """A view of this run for training seed ``seed``: same folders and (shared) results; ``seed=`` of the fit
+        stages, ``suffix`` ``@seed<k>`` of their names and output folders, and :meth:`ckpt` of a stage in
+        ``seeded`` reads that seed's run of it."""
+        view = copy.copy(self)
+        view.train_seed, view.suffix, view.seeded = seed, f"@seed{seed}", frozenset(seeded)
+        return view
+
+    def stage_name(self, stage: str) -> str:
+        """The name of ``stage``'s run for this view's seed (the plain name for the run's own seed)."""
+        return stage + self.suffix if stage in self.seeded else stage
+
     def ckpt(self, stage: str, which: str = "last_ckpt") -> str:
+        stage = self.stage_name(stage)
         r = self.results.get(stage, {}).get("result", {})
         path = r.get(which) or r.get("last_ckpt") or r.get("best_ckpt")
         if not path:
@@ -46,10 +63,10 @@ class Context:
     def ckpt_args(self, **stage_by_key: str) -> list[str]:
         """``key=<checkpoint>`` for each stage that finished (optional inputs, e.g. the Table I baselines)."""
         return [f"{k}={self.ckpt(st)}" for k, st in stage_by_key.items()
-                if self.results.get(st, {}).get("status") == "ok"]
+                if self.results.get(self.stage_name(st), {}).get("status") == "ok"]
 
     def common(self, experiment: str) -> list[str]:
         """Overrides every fit/test stage gets: experiment, run folder, logger, image size, seed."""
         return [f"experiment={experiment}", "run_name=reproduce", f"paths.root_dir={self.out}",
                 f"paths.data_dir={self.data}", f"paths.log_dir={self.logs}", f"logger={self.logger}",
-                f"data.image_size={self.preset.image_size}", f"seed={self.seed}", "trainer=default"]
+                f"data.image_size={self.preset.image_size}", f"seed={self.train_seed}", "trainer=default"]

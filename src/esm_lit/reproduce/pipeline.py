@@ -8,7 +8,8 @@ sweeps (reproduce/sweeps.py) -> write ``report.md`` / ``report.html``. A stage w
 
 ``preset=NAME`` picks conf/reproduce/NAME.yaml; every other key=value is a Hydra override of it, checked against
 reproduce/config.py's schema: ``out_dir=PATH`` (default runs/reproduce-<preset>), ``logger=wandb|csv|...``,
-``only=[a,b]``, ``force=[a,b]``, ``workers=N``, ``seed=N``, and any preset value
+``only=[a,b]``, ``force=[a,b]``, ``workers=N``, ``seed=N``, ``extra_seeds=[1,2]`` (more training seeds: the
+stages of Figures 5, 6 and Table I again as ``<stage>@seed<k>``; the report gives mean ± std), and any preset value
 (``sweeps.lambda_values=[0.25,0.75]``; an item holding '=' is quoted:
 ``"stages.train_bvu=['trainer.max_epochs=1']"``).
 """
@@ -29,8 +30,10 @@ from esm_lit.run.hydra_app import composed_yaml, without_help
 from esm_lit.reproduce.config import (ReproduceConfig, compose_reproduce, preset_names, reproduce_config,
                                      split_preset)
 from esm_lit.reproduce.context import Context, Stage
+from esm_lit.reproduce.doom import COMBINE_MODULE
+from esm_lit.reproduce.doom_data import main as combine_main
 from esm_lit.reproduce.report import write_report
-from esm_lit.reproduce.stages import stages
+from esm_lit.reproduce.stages import SEEDED, stages
 from esm_lit.reproduce.sweeps import summarize
 
 
@@ -48,15 +51,16 @@ def _git_commit() -> str:
 
 def _run_stage(stage: Stage, ctx: Context) -> dict[str, Any]:
     argv = stage.argv(ctx)
-    print(f"\n=== reproduce [{ctx.preset.name}] stage {stage.name}: esm-lit {' '.join(argv)}", flush=True)
+    command = ["python", "-m", COMBINE_MODULE] if stage.kind == "combine" else ["esm-lit"]  # reproduce/doom.py
+    print(f"\n=== reproduce [{ctx.preset.name}] stage {stage.name}: {' '.join([*command, *argv])}", flush=True)
     t0 = time.perf_counter()
-    rc = cli_main(argv)
+    rc = combine_main(argv) if stage.kind == "combine" else cli_main(argv)
     seconds = time.perf_counter() - t0
     if rc != 0:
         raise RuntimeError(f"stage {stage.name} failed (exit code {rc}): esm-lit {' '.join(argv)}")
     result: dict[str, Any] = {}
     out_dir = next((a.split("=", 1)[1] for a in argv if a.startswith("out_dir=")), None)
-    if stage.kind == "generate":
+    if stage.kind in ("generate", "combine"):
         result = {"root": out_dir}
     elif stage.kind == "eval":
         result = json.loads((Path(out_dir) / "result.json").read_text())
@@ -70,7 +74,7 @@ def _run_stage(stage: Stage, ctx: Context) -> dict[str, Any]:
         result = json.loads(path.read_text())
         if result.get("status") not in (None, "ok"):
             raise RuntimeError(f"stage {stage.name}: {path} has status {result.get('status')!r}")
-    return {"argv": ["esm-lit", *argv], "seconds": round(seconds, 1), "result": result, "status": "ok"}
+    return {"argv": [*command, *argv], "seconds": round(seconds, 1), "result": result, "status": "ok"}
 
 
 def stage_line(name: str, result: dict[str, Any]) -> str:
@@ -82,7 +86,7 @@ def stage_line(name: str, result: dict[str, Any]) -> str:
 def _checked(settings: ReproduceConfig) -> tuple[Path, list[str], list[str]]:
     """(the output folder, only, force); ValueError naming an unknown stage or an unwritable out_dir."""
     out = Path(settings.out_dir or f"runs/reproduce-{settings.name}").expanduser().resolve()
-    names = [s.name for s in stages()]
+    names = [s.name for s in stages(settings)]
     only, force = list(settings.only), list(settings.force)
     for key, chosen in (("only", only), ("force", force)):
         bad = [s for s in chosen if s not in names]
@@ -102,7 +106,7 @@ def run(argv: list[str]) -> tuple[Path, list[str]]:
     """Run (or resume) the pipeline; returns (the report path, the names of failed stages)."""
     settings = reproduce_config(argv)
     out, only, force = _checked(settings)
-    all_stages = stages()
+    all_stages = stages(settings)
     ctx = Context(settings, out, settings.logger, settings.workers, settings.seed)
     os.environ.setdefault("WANDB_MODE", "offline")
     os.environ.setdefault("ESM_LIT_WANDB_GROUP", f"reproduce-{settings.name}/{out.name}")  # one W&B group per run
@@ -148,7 +152,8 @@ def run(argv: list[str]) -> tuple[Path, list[str]]:
 def _help(argv: list[str]) -> str:
     preset, overrides = split_preset(argv)
     text = composed_yaml(lambda: compose_reproduce(preset, overrides))
-    return (f"{__doc__.strip()}\n\nstages: {', '.join(s.name for s in stages())}\n\n"
+    return (f"{__doc__.strip()}\n\nstages: {', '.join(s.name for s in stages())} (and, for each of extra_seeds, "
+            f"<stage>@seed<k> of {', '.join(SEEDED)})\n\n"
             f"conf/reproduce/{preset}.yaml (presets: {', '.join(preset_names())}), schema "
             f"esm_lit.reproduce.config.ReproduceConfig; the composed config:\n\n{text}")
 

@@ -17,7 +17,9 @@ from typing import Any
 
 from esm_lit.atomic import write_text_atomic
 from esm_lit.reproduce.context import Context
+from esm_lit.reproduce.doom_report import DOOM_EVALS, doom_section
 from esm_lit.reproduce.stages import stages as pipeline_stages
+from esm_lit.reproduce.spread_report import spread_section, write_spread
 from esm_lit.reproduce.sweeps import SWEEPS, out_dir
 
 #: The paper's (and the authors' released) numbers that our evaluations sit beside.
@@ -91,11 +93,15 @@ def _summary_rows(name: str, res: dict[str, Any]) -> list[list[Any]]:
             if int(row[idx["t"]]) != 32:
                 continue
             label, pkey = f"Figure 5, {name.split('_', 1)[1]}, t = 32", name
+            if name == "fig5_fresh":  # fresh seeded worlds: one group per family, beside that family's paper row
+                g = str(row[idx["group"]])
+                label, pkey = f"Figure 5, fresh {g}, t = 32", {"maze": "fig5_mazes"}.get(g, f"fig5_{g}")
         elif kind == "table1":
             t = int(row[idx["t"]])
             label, pkey = f"Table I, t = {t}", f"table1_{t}"
         else:
             label, pkey = f"Figure 6c, {row[idx['matching']]} matching", "fig6"
+            label += ", fresh worlds" if name == "fig6_fresh" else ""
         ours = [_num(row[idx[c]]) if c in idx else None for c, _, _ in metrics]
         base = model.split(" + ")[0]  # fig6: "PU + sequence" -> PU
         if kind == "table1" and base.startswith(("ESMN", "HDU+BVU+PU+GU")):  # our variants; the old name
@@ -144,7 +150,7 @@ def results_summary(ctx: Context) -> list[str]:
     """The "Results at a glance" section: every evaluation and sweep stage, produced or not, one row per model."""
     rows: list[list[Any]] = []
     for st in pipeline_stages():
-        if st.kind not in ("eval", "sweep"):
+        if st.kind not in ("eval", "sweep") or st.name in DOOM_EVALS:  # Doom: its own section's tables
             continue
         v = ctx.results.get(st.name)
         name = st.name.split("_", 1)[1]
@@ -162,7 +168,9 @@ def results_summary(ctx: Context) -> list[str]:
     return ["## Results at a glance", "",
             "Every result this run produced, ours beside the paper's; **falls short** names each metric where ours "
             "is worse (lower is better for MSE, higher for the rest). Fig. 6's paper numbers are AUC-PR / P@R=1 of "
-            "the authors' protocol (world 16).", "", _md_table(header, rows), "", *chance_notes(ctx)]
+            "the authors' protocol (world 16); our Fig. 6 rows use the heading-free labels (a recall within 1 m is "
+            "correct) as the paper did, and its section below also gives the view-overlap labels (within 1 m and 45°), "
+            "Recall@1/5 and the pose-oracle ceiling.", "", _md_table(header, rows), "", *chance_notes(ctx)]
 
 
 def sweeps_section(ctx: Context) -> list[str]:
@@ -240,6 +248,11 @@ _CAPTIONS: tuple[tuple[str, str], ...] = (
                   "sequences (right), one curve per method with its AP."),
     (r"fig6b_global_maps", "Figure 6b / Table I: egocentric global maps of the first test route at each t, "
                            "the GT (what was seen by t) first, then one row per Table I model."),
+    (r"table1_trajectory", "Table I, trajectories (ours): the first test route in the world frame, ground truth "
+                           "(black), dead reckoning (grey dotted), the ESMN's online pose (orange) and the pose "
+                           "graph's smoothed trajectory (blue dashed), loop edges kept (green) and rejected by the "
+                           "solve (red dashed); right, the global map at each t beside the GT seen by t "
+                           "(egocentric). ATE / RPE per metre: table1_trajectory above."),
     (r"planner_paths", "The map put to use (ours): plans on the first test route, drawn over its GT map (white = "
                        "free), one panel per model; green: the model's plan executed safely, red: it crosses a GT "
                        "wall, blue dashed: the plan on the GT map, orange x: the goal, white dot: the agent."),
@@ -268,7 +281,7 @@ def build_markdown(ctx: Context) -> str:
     import torch  # only for its version and CUDA; lazy so that `esm-lit reproduce --help` starts fast
 
     meta = ctx.results.get("_meta", {})
-    order = [s.name for s in pipeline_stages()]
+    order = [s.name for s in pipeline_stages(ctx.preset)]  # with the extra training seeds' stages
     stages = {k: ctx.results[k] for k in order if k in ctx.results}
     total = sum(float(v.get("seconds", 0.0)) for v in stages.values())
     lines = [f"# esm_lit reproduce — preset `{meta.get('preset')}`", "",
@@ -287,9 +300,10 @@ def build_markdown(ctx: Context) -> str:
     if failed:
         lines += ["### Failures", ""] + [f"- **{k}**: {v.get('error', '')[:2000]}" for k, v in failed.items()] + [""]
     lines += results_summary(ctx)
-    for name, v in stages.items():
-        if v.get("status") != "ok" or not name.startswith("eval_"):
-            continue
+    lines += spread_section(ctx)
+    for name, v in stages.items():  # an extra seed's evaluation (name@seed<k>) shows in the spread section only
+        if v.get("status") != "ok" or not name.startswith("eval_") or "@" in name or name in DOOM_EVALS:
+            continue  # the Doom evaluations: their own section (reproduce/doom_report.py)
         res = v.get("result", {})
         lines += [f"## {name[len('eval_'):]}: {res.get('title', name)}", ""]
         lines += video_section(ctx) if name == "eval_video" else []
@@ -311,6 +325,7 @@ def build_markdown(ctx: Context) -> str:
             rel = os.path.relpath(png, ctx.out)
             lines += [f"![{png.stem}]({rel})", figure_caption(png, name, v, ctx.out), ""]
     lines += sweeps_section(ctx)
+    lines += doom_section(ctx)
     return "\n".join(lines) + "\n"
 
 
@@ -411,7 +426,9 @@ def planner_section(ctx: Context) -> list[str]:
 
 
 def write_report(ctx: Context) -> Path:
-    """Write report.md and report.html atomically into the reproduce folder; returns the .md path."""
+    """Write report.md and report.html atomically into the reproduce folder (and the spread tables under
+    ``spread/``); returns the .md path."""
+    write_spread(ctx)
     md = build_markdown(ctx)
     path = ctx.out / "report.md"
     write_text_atomic(path, md)
