@@ -12,6 +12,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from esm_lit.artifacts.logged import log_figure, log_table
+from esm_lit.artifacts.markdown import markdown_table
 from esm_lit.atomic import write_bytes_atomic
 
 
@@ -28,9 +29,7 @@ def write_table(out_dir: str | os.PathLike, name: str, columns: Sequence[str], r
     w.writerow(columns)
     w.writerows(rows)
     out = Path(out_dir)
-    md = ([f"### {title}", ""] if title else []) + ["| " + " | ".join(columns) + " |",
-                                                   "|" + "---|" * len(columns)]
-    md += ["| " + " | ".join(_fmt(v) for v in r) + " |" for r in rows]
+    md = ([f"### {title}", ""] if title else []) + markdown_table(columns, rows, _fmt)
     paths = {"csv": write_bytes_atomic(out / f"{name}.csv", buf.getvalue().encode()),
              "md": write_bytes_atomic(out / f"{name}.md", ("\n".join(md) + "\n").encode())}
     if loggers is not None:

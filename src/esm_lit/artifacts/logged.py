@@ -18,6 +18,7 @@ import numpy as np
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger, WandbLogger
 from lightning.pytorch.utilities import rank_zero_only
 
+from esm_lit.artifacts.markdown import markdown_table
 from esm_lit.atomic import write_text_atomic
 
 
@@ -82,9 +83,7 @@ def log_table(trainer_or_loggers: Any, key: str, columns: Sequence[str], rows: I
             lg.log_table(key=key, columns=columns, data=rows, step=step)
             done.append("wandb")
         elif isinstance(lg, TensorBoardLogger):
-            md = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-            md += ["| " + " | ".join(str(v) for v in r) + " |" for r in rows]
-            lg.experiment.add_text(key, "\n".join(md), global_step=step or 0)
+            lg.experiment.add_text(key, "\n".join(markdown_table(columns, rows)), global_step=step or 0)
             done.append("tensorboard")
         elif isinstance(lg, CSVLogger):
             path = Path(lg.log_dir) / "tables" / f"{_safe(key)}.csv"

@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from esm_lit.artifacts.markdown import fmt_cell, markdown_table
 from esm_lit.reproduce.context import Context
 from esm_lit.reproduce.doom import FIG5_DOOM, TRANSFER
 
@@ -18,15 +19,8 @@ TRAINED_ON = {"BVU_sim": "simulator", "BVU_doom": "Doom (freedoom2 train)", "BVU
 FIG5_COLUMNS = ("mse", "cor", "mi")
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "—"
-    return f"{v:.4f}" if isinstance(v, float) else str(v)
-
-
 def _table(header: list[str], rows: list[list[Any]]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
-            *("| " + " | ".join(_fmt(c) for c in r) + " |" for r in rows), ""]
+    return [*markdown_table(header, rows, fmt_cell), ""]
 
 
 def _result(ctx: Context, stage: str) -> dict[str, Any] | None:

@@ -15,6 +15,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+from esm_lit.artifacts.markdown import fmt_cell, markdown_table
 from esm_lit.atomic import write_text_atomic
 from esm_lit.reproduce.context import Context
 from esm_lit.reproduce.doom_report import DOOM_EVALS, doom_section
@@ -160,7 +161,7 @@ def results_summary(ctx: Context) -> list[str]:
         elif st.kind == "sweep":
             res = v.get("result", {})
             best = res.get("best") or {}
-            rows.append([f"{name} search", "best", ", ".join(f"{k}={_fmt(x)}" for k, x in best.items()) or "—",
+            rows.append([f"{name} search", "best", ", ".join(f"{k}={fmt_cell(x)}" for k, x in best.items()) or "—",
                          "—", "no paper number"])
         else:
             rows += _summary_rows(name, v.get("result", {}))
@@ -200,18 +201,8 @@ def sweeps_section(ctx: Context) -> list[str]:
     return lines
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, float):
-        return f"{v:.4f}" if abs(v) < 1000 else f"{v:.0f}"
-    return str(v)
-
-
 def _md_table(header: list[str], rows: list[list[Any]]) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(_fmt(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
+    return "\n".join(markdown_table(header, rows, fmt_cell))
 
 
 def _artifacts(run_dir: Path) -> tuple[list[Path], list[Path]]:

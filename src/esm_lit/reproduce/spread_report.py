@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from esm_lit.artifacts.files import write_table
+from esm_lit.artifacts.markdown import markdown_table
 from esm_lit.evaluation._episodes import episode_worlds, world_group
 from esm_lit.reproduce.context import Context
 from esm_lit.reproduce.spread import Stat, aggregate, aggregate_metrics, fmt, order_verdict, tables_of
@@ -180,8 +181,7 @@ def spread_section(ctx: Context) -> list[str]:
 
 
 def _md(header: list[str], rows: list[list[Any]]) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    return "\n".join(out + ["| " + " | ".join(str(c) for c in r) + " |" for r in rows])
+    return "\n".join(markdown_table(header, rows))
 
 
 def write_spread(ctx: Context) -> list[Path]:

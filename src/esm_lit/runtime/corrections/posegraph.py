@@ -77,12 +77,11 @@ class PoseGraphCorrection(RegistrationCorrection):
             self.graph.reset(step.pose)
         else:
             self.graph.add_step(step.delta)
+        value, conf = step.value.detach(), None if step.conf is None else step.conf.detach()
         if self.mode == "replay":
-            self.observed.append((step.value.detach(), None if step.conf is None else step.conf.detach(),
-                                  step.embedding))
+            self.observed.append((value, conf, step.embedding))
         else:
-            self.submaps.observe(core.memory, step.t, step.pose, step.delta, step.value.detach(),
-                                 None if step.conf is None else step.conf.detach(), step.embedding)
+            self.submaps.observe(core.memory, step.t, step.pose, step.delta, value, conf, step.embedding)
 
     def correct(self, core, step: StepData) -> bool:
         """Register a match, solve with new edges, redraw or move the current pose (module docstring). Returns
